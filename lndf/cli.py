@@ -1,0 +1,39 @@
+"""The ``lndf`` command line: a thin layer over library functions.
+
+Each area keeps its commands (tyro dataclasses with a ``run()`` method) in its own module;
+this file only assembles them. Heavy imports happen inside ``run()`` so ``--help`` is fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated, Union
+
+import tyro
+
+from lndf.errors import LndfError
+from lndf.demos.commands import DemosCommand
+from lndf.objects.commands import ObjectsCommand
+
+Command = Union[
+    Annotated[ObjectsCommand, tyro.conf.subcommand("objects", description="Procedural objects and mesh tools.")],
+    Annotated[DemosCommand, tyro.conf.subcommand("demos", description="Oracle demos verified in simulation.")],
+]
+
+
+def main(argv: list[str] | None = None) -> int:
+    cmd = tyro.cli(Command, args=argv, prog="lndf", config=(tyro.conf.OmitSubcommandPrefixes,))
+    try:
+        result = cmd.run()
+    except LndfError as exc:
+        print(f"lndf: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lndf: interrupted", file=sys.stderr)
+        return 130
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

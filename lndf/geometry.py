@@ -1,0 +1,108 @@
+"""SE(3) / SO(3) helpers shared by every layer.
+
+Poses are 4x4 float64 homogeneous matrices named ``T_<to>_<from>``; rotations are 3x3.
+Quaternions follow MuJoCo's ``(w, x, y, z)`` order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+__all__ = [
+    "make_T",
+    "invert_T",
+    "transform_points",
+    "is_rigid",
+    "check_rigid",
+    "random_rotation",
+    "quat_wxyz_from_matrix",
+    "matrix_from_quat_wxyz",
+    "rotation_about_axis",
+    "rotation_angle_deg",
+]
+
+
+def make_T(R: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarray:
+    """Homogeneous transform from a rotation ``R`` (3x3) and translation ``t`` (3,)."""
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if t is not None:
+        T[:3, 3] = t
+    return T
+
+
+def invert_T(T: np.ndarray) -> np.ndarray:
+    """Inverse of a rigid transform (uses the transpose, not a general inverse)."""
+    R = T[:3, :3]
+    out = np.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ T[:3, 3]
+    return out
+
+
+def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply ``T`` (4x4) to ``points`` (N, 3)."""
+    points = np.asarray(points, dtype=np.float64)
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def is_rigid(T: np.ndarray, atol: float = 1e-6) -> bool:
+    """True if ``T`` is a finite 4x4 proper rigid transform."""
+    T = np.asarray(T)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        return False
+    R = T[:3, :3]
+    return (
+        np.allclose(R.T @ R, np.eye(3), atol=atol)
+        and abs(np.linalg.det(R) - 1.0) < atol
+        and np.allclose(T[3], [0, 0, 0, 1], atol=atol)
+    )
+
+
+def check_rigid(T: np.ndarray, name: str = "pose") -> np.ndarray:
+    """Return ``T`` as float64 or raise ``ValueError`` naming the pose and the problem."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"{name} must be a 4x4 homogeneous matrix, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    if not is_rigid(T, atol=1e-5):
+        raise ValueError(
+            f"{name} is not a rigid transform (rotation must be orthonormal with det +1 "
+            "and the last row [0, 0, 0, 1])"
+        )
+    return T
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """Uniformly random rotation matrix (Haar measure on SO(3))."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    return Rotation.from_quat(q).as_matrix()
+
+
+def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion (w, x, y, z) with w >= 0."""
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
+
+
+def matrix_from_quat_wxyz(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) -> rotation matrix."""
+    w, x, y, z = q
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
+
+
+def rotation_about_axis(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Rotation of ``angle_rad`` about the (not necessarily unit) ``axis``."""
+    axis = np.asarray(axis, dtype=np.float64)
+    return Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle_rad).as_matrix()
+
+
+def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Geodesic angle between two rotations, degrees."""
+    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
