@@ -6,10 +6,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # System packages (Debian), installed only if missing and only when we are root:
-#   libosmesa6, libegl1 - MuJoCo's offscreen renderer on the CPU (depth/RGB cameras)
-#   chromium            - the real browser the studio's browser tests drive
-#   ffmpeg              - video decoding for LeRobot datasets (torchcodec uses its libraries)
-APT_PACKAGES=(${LNDF_APT_PACKAGES:-})
+#   libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 - MuJoCo's offscreen renderer on the CPU
+#                                                      (RGB frames for datasets; depth also works without GL)
+#   libusb-1.0-0  - loaded by open3d (the Geom baseline's registration)
+#   chromium      - the real browser the studio's browser tests drive (never a downloaded one)
+APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libusb-1.0-0 chromium)
 missing=()
 for pkg in "${APT_PACKAGES[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")

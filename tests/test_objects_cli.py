@@ -44,6 +44,24 @@ def test_generate_add_handle_info_decompose(tmp_path, capsys):
     assert (tmp_path / "hulls" / manifest["objects"][0]["id"] / "hull_000.stl").is_file()
 
 
+def test_add_handle_to_a_user_bowl_in_centimetres(tmp_path, capsys):
+    """A bowl that did not come from our generator: a spherical shell cut flat, with a foot."""
+    outer = trimesh.creation.icosphere(subdivisions=4, radius=8.0)
+    inner = trimesh.creation.icosphere(subdivisions=4, radius=7.5)
+    band = trimesh.creation.box([30, 30, 7.0]).apply_translation([0, 0, -5.0])
+    bowl = trimesh.boolean.difference([trimesh.boolean.intersection([outer, band], engine="manifold"), inner],
+                                      engine="manifold")
+    bowl = trimesh.boolean.union([bowl, trimesh.creation.cylinder(radius=3.0, height=1.0).apply_translation([0, 0, -8.0])],
+                                 engine="manifold")
+    src = tmp_path / "bowl_cm.obj"
+    bowl.export(src)
+    code, out, _ = run(capsys, "objects", "add-handle", str(src), str(tmp_path / "bowl_handle.glb"))
+    assert code == 0 and "(cm, z-up)" in out
+    result = trimesh.load(tmp_path / "bowl_handle.glb", force="mesh")
+    assert result.is_watertight and result.body_count == 1 and result.euler_number == bowl.euler_number - 2
+    assert 0.15 < result.extents[1] < 0.17, "converted to metres"
+
+
 def _assert_clean_error(code, err, *needles):
     assert code == 2
     assert "Traceback" not in err

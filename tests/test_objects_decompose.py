@@ -58,3 +58,21 @@ def test_analytic_hulls_cover_the_object_and_leave_cavities_empty(category):
         _, d, _ = trimesh.proximity.closest_point(obj.mesh, points[inside_hulls & ~inside_obj][:500])
         assert d.max() < 2.5e-3, "hulls hug the surface"
     assert collision_hulls(obj)[0].vertices.tobytes() == hulls[0].vertices.tobytes()
+
+
+@pytest.mark.parametrize("seed", [1_000_008, 1_000_014])
+def test_bug_bowl_cavity_filled_by_a_hull(seed):
+    """Bands merged one thin slice at a time, and a slice that touched the axis on its cut line,
+    once made a hull fill these bowls' cavities (rim grasps then started in penetration)."""
+    obj = make_object("bowl", seed)
+    hulls = revolved_convex_parts(obj)
+    floor_top = obj.params["foot_height_m"] + obj.params["floor_m"]
+    top = obj.landmarks["height_m"]
+    z = np.linspace(floor_top + 0.004, top - 0.002, 20)
+    probes = [np.column_stack([np.zeros_like(z), np.zeros_like(z), z])]
+    for zi in z[len(z) // 2:]:
+        r_in = obj.profile.outer_radius_at(zi) - 2.5 * obj.params["wall_m"]
+        probes.append(np.array([[0.5 * r_in * np.cos(a), 0.5 * r_in * np.sin(a), zi] for a in np.linspace(0, 6, 7)]))
+    probes = np.vstack(probes)
+    assert not obj.contains(probes).any()
+    assert not _inside_any(hulls, probes).any()

@@ -150,33 +150,38 @@ def _bands(polygon, tol_m: float) -> list[np.ndarray]:
     zs = np.unique(np.round(np.asarray(simple.exterior.coords)[:, 1], 9))
     pieces: list[list[np.ndarray]] = []
     for z0, z1 in zip(zs[:-1], zs[1:]):
-        band = shapely.intersection(simple, box(-1.0, z0, 10.0, z1))
+        # An opening by 20 um drops the slivers a cut leaves where an edge runs (almost) along
+        # it: a floor edge on the cut would otherwise make a wall band reach the axis, and its
+        # revolved hull would fill the cavity.
+        band = shapely.intersection(simple, box(-1.0, z0, 10.0, z1)).buffer(-2e-5, join_style="mitre").buffer(
+            2e-5, join_style="mitre")
         for g in getattr(band, "geoms", [band]):
             if g.geom_type != "Polygon" or g.area < 1e-12:
                 continue
             pieces.append([np.asarray(g.exterior.coords)[:-1]])
-    # Greedy vertical merge of pieces whose union is nearly convex.
-    polys = [shapely.Polygon(p[0]) for p in pieces]
+    # Greedy merge of touching pieces while the union of the *original* pieces in a group stays
+    # within tol_m of its convex hull (comparing against accumulated hulls would let the error
+    # creep up a wall, one thin band at a time, until a hull fills the cavity).
+    groups = [shapely.Polygon(p[0]) for p in pieces]
     merged = True
     while merged:
         merged = False
-        for i in range(len(polys)):
-            for j in range(i + 1, len(polys)):
-                a, b = polys[i], polys[j]
-                if not a.touches(b) and not a.intersects(b):
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                a, b = groups[i], groups[j]
+                if not a.intersects(b):
                     continue
                 u = shapely.union(a, b)
                 if u.geom_type != "Polygon":
                     continue
-                hull = u.convex_hull
-                if hull.exterior.hausdorff_distance(u.exterior) <= tol_m:
-                    polys[i] = hull
-                    polys.pop(j)
+                if u.convex_hull.exterior.hausdorff_distance(u.exterior) <= tol_m:
+                    groups[i] = u
+                    groups.pop(j)
                     merged = True
                     break
             if merged:
                 break
-    return [np.asarray(p.convex_hull.exterior.coords)[:-1] for p in polys]
+    return [np.asarray(g.convex_hull.exterior.coords)[:-1] for g in groups]
 
 
 def _arc_count(radius_m: float, span_rad: float, tol_m: float) -> int:
@@ -195,10 +200,11 @@ def _revolve_piece(rz: np.ndarray, tol_m: float) -> list[np.ndarray]:
     Arcs are sampled so chords stay within ``tol_m / 3`` of the surface.
     """
     r_min, r_max = rz[:, 0].min(), rz[:, 0].max()
-    if r_min < 1e-9:
+    on_axis = rz[rz[:, 0] < 1e-9, 1]
+    if len(on_axis) >= 2 and np.ptp(on_axis) > 1e-6:  # an edge along the axis: revolve whole
         phi = np.linspace(0, 2 * np.pi, max(_arc_count(r_max, 2 * np.pi, tol_m / 3) - 1, 12), endpoint=False)
         return [np.concatenate([np.column_stack([r * np.cos(phi), r * np.sin(phi), np.full_like(phi, z)]) for r, z in rz])]
-    sector = 2.0 * np.arccos(1.0 - min(tol_m / r_min, 1.0))
+    sector = 2.0 * np.arccos(1.0 - min(tol_m / max(r_min, 1e-9), 1.0))
     count = int(np.clip(np.ceil(2 * np.pi / sector), 8, 96))
     edges = np.linspace(0, 2 * np.pi, count + 1)
     n_arc = _arc_count(r_max, edges[1], tol_m / 3)
