@@ -12,12 +12,14 @@ from typing import Annotated, Union
 import tyro
 
 from lndf.errors import LndfError
+from lndf.dataset.commands import DatasetCommand
 from lndf.demos.commands import DemosCommand
 from lndf.objects.commands import ObjectsCommand
 
 Command = Union[
     Annotated[ObjectsCommand, tyro.conf.subcommand("objects", description="Procedural objects and mesh tools.")],
     Annotated[DemosCommand, tyro.conf.subcommand("demos", description="Oracle demos verified in simulation.")],
+    Annotated[DatasetCommand, tyro.conf.subcommand("dataset", description="LeRobot v3.0 datasets: export, inspect, publish.")],
 ]
 
 

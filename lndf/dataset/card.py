@@ -1,0 +1,52 @@
+"""The dataset card: what the dataset is, how it was made and how to load it."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+from lndf.dataset.layout import ACTION_NAMES, STATE_NAMES
+
+__all__ = ["card_description", "readme"]
+
+
+def card_description(summary: dict) -> str:
+    """Markdown body (also pushed as lerobot's ``dataset_description``)."""
+    classes = ", ".join(f"{c} ({n})" for c, n in sorted(Counter(summary["object_classes"]).items()))
+    tasks = ", ".join(sorted(set(summary["tasks"])))
+    cams = ", ".join(summary["cameras"]) or "none (the MuJoCo state is stored; re-render any camera)"
+    ok = sum(bool(s) for s in summary["success"])
+    lines = [
+        f"Teleoperation-free pick-and-place demonstrations made with lndf-studio in "
+        f"MuJoCo: {summary['episodes']} episodes, {summary['frames']} frames at {summary['fps']} fps, task(s) "
+        f"{tasks}; objects {classes}.",
+        "",
+        "Each episode is a grasp (and placement) chosen from the object's geometry or transferred with Local "
+        "Neural Descriptor Fields, turned into a trajectory (pre-grasp, approach, close, lift, transport, "
+        "place, release, retreat) and simulated with physics; the recorded frames are what happened in "
+        f"simulation. {ok} of {summary['episodes']} episodes succeeded in simulation (see `lndf/episodes.parquet`).",
+        "",
+        f"- `observation.state` (float32): {', '.join(STATE_NAMES)} (metres, world frame, quaternion w x y z).",
+        f"- `action` (float32): {', '.join(ACTION_NAMES)}.",
+        f"- `observation.images.*`: {cams}.",
+        *(["- `observation.depth.*`: metric depth of the same cameras (lerobot's depth video, read back in mm)."]
+          if summary.get("depth") else []),
+        "- `lndf.*` (not policy inputs): exact float64 TCP and object poses (4x4 row-major), opening, "
+        "commanded action, simulation time, full MuJoCo `qpos`/`qvel` per frame, phase index, episode uid.",
+        "- `lndf/episodes.parquet`: per episode (keyed by `episode_index`): object id, class, mesh file "
+        "(`lndf/objects/*.obj`, canonical frame, unscaled), scale, start pose, grasp and placement keyposes, "
+        "fixture frame, success flags and the observed segmented point cloud (world frame).",
+        "",
+        "Load for training with `LeRobotDataset(repo_id, root=...)`; load the full demo records with "
+        "`lndf.dataset.load_demos(folder)`.",
+    ]
+    return "\n".join(lines)
+
+
+def readme(summary: dict, repo_id: str) -> str:
+    """README.md for the dataset folder (front matter like lerobot's card)."""
+    front = {"license": summary.get("license", "apache-2.0"), "task_categories": ["robotics"],
+             "tags": ["LeRobot", "lndf", "simulation", "mujoco", *sorted(set(summary["tasks"]))],
+             "configs": [{"config_name": "default", "data_files": "data/*/*.parquet"}]}
+    yaml = "\n".join(f"{k}: {json.dumps(v)}" for k, v in front.items())
+    return f"---\n{yaml}\n---\n\n# {repo_id}\n\n{card_description(summary)}\n"

@@ -1,0 +1,171 @@
+"""``lndf dataset ...`` commands: export demos to a LeRobot dataset, inspect it, publish it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import tyro
+
+
+@dataclass
+class Export:
+    """Convert a folder of demos (written by 'lndf demos oracle') into one LeRobot v3.0 dataset."""
+
+    demos: Path
+    """Folder of demos (demo_*.json + demo_*.npz)."""
+    out: Path
+    """Output dataset folder (must not exist unless --overwrite)."""
+    repo_id: str = "local/lndf_demos"
+    """Dataset id USER/NAME recorded in the dataset (and used by 'push' unless it names another)."""
+    cameras: tuple[str, ...] = ()
+    """Demo cameras to re-render as RGB video observation.images.<name>, or 'all'; none by default."""
+    image_size: tuple[int, int] = (320, 240)
+    """Rendered image width and height (pixels)."""
+    video_codec: Literal["h264", "hevc", "libsvtav1"] = "h264"
+    """Video codec (a software encoder; never 'auto', which picks a GPU encoder)."""
+    depth: bool = False
+    """Also store metric depth video observation.depth.<name> for the rendered cameras."""
+    overwrite: bool = False
+    """Replace an existing output folder (only after the new dataset is complete)."""
+    append: bool = False
+    """Add the demos as new episodes to the existing dataset at --out (same cameras and codec)."""
+
+    def run(self) -> int:
+        from lndf.dataset import append_demos, export_demos
+        from lndf.dataset.errors import DatasetError
+        from lndf.demos.io import load_demo
+
+        stems = sorted(p.with_suffix("") for p in self.demos.glob("demo_*.json"))
+        if not stems:
+            raise DatasetError(f"{self.demos}: no demo_*.json files; pass a folder written by 'lndf demos oracle'")
+        demos = [load_demo(s) for s in stems]
+        frames = sum(len(d.trajectory) for d in demos)
+        if self.append:
+            append_demos(self.out, demos)
+            print(f"appended {len(demos)} episodes ({frames} frames) to {self.out}")
+            return 0
+        cameras = list(self.cameras)
+        if cameras == ["all"]:
+            cameras = [c.name for c in demos[0].cameras]
+        out = export_demos(demos, self.out, repo_id=self.repo_id, cameras=cameras, image_size=self.image_size,
+                           video_codec=self.video_codec, depth=self.depth, overwrite=self.overwrite)
+        print(f"wrote {len(demos)} episodes ({frames} frames) to {out}")
+        return 0
+
+
+@dataclass
+class Info:
+    """Summarise a LeRobot dataset folder (episodes, frames, features, objects, success)."""
+
+    folder: tyro.conf.Positional[Path]
+    """Dataset folder."""
+    json_output: bool = False
+    """Print the summary as JSON."""
+
+    def run(self) -> int:
+        from lndf.dataset import dataset_info
+
+        info = dataset_info(self.folder)
+        if self.json_output:
+            print(json.dumps(info, indent=1))
+            return 0
+        print(f"{info['path']}: LeRobot {info['codebase_version']}, {info['episodes']} episodes, {info['frames']} "
+              f"frames @ {info['fps']} fps, {info['size_mb']} MB")
+        if info["lndf"]:
+            print(f"  lndf demos ({info['format']}): tasks {info['task_names']}, objects {info['object_classes']} "
+                  f"({info['objects']} distinct), {info['successful_episodes']} successful episodes")
+        else:
+            print("  not an lndf demo dataset (no lndf side table)")
+        print(f"  cameras: {', '.join(info['cameras']) or 'none'}")
+        for k, v in info["features"].items():
+            print(f"  {k:32s} {v}")
+        return 0
+
+
+@dataclass
+class Push:
+    """Publish a dataset folder to the Hugging Face Hub (token from HF_TOKEN, Hub from HF_ENDPOINT)."""
+
+    folder: tyro.conf.Positional[Path]
+    """Dataset folder."""
+    repo_id: str
+    """Dataset repo USER/NAME (created if needed)."""
+    private: bool = False
+    """Create the repo private."""
+    branch: str | None = None
+    """Push to this branch (created from main if needed); default main."""
+
+    def run(self) -> int:
+        from lndf.dataset import push_dataset
+
+        url = push_dataset(self.folder, self.repo_id, private=self.private, branch=self.branch)
+        print(f"pushed {self.folder} to {url}" + (f" (branch {self.branch})" if self.branch else ""))
+        return 0
+
+
+@dataclass
+class Download:
+    """Download a dataset from the Hugging Face Hub into a new folder."""
+
+    repo_id: tyro.conf.Positional[str]
+    """Dataset repo USER/NAME."""
+    out: Path
+    """Output folder (must not exist)."""
+    revision: str | None = None
+    """Branch, tag or commit; default: the v3.0 tag."""
+
+    def run(self) -> int:
+        from lndf.dataset import download_dataset
+
+        out = download_dataset(self.repo_id, self.out, revision=self.revision)
+        print(f"downloaded {self.repo_id} to {out}")
+        return 0
+
+
+@dataclass
+class Delete:
+    """Write a copy of a dataset without some episodes (lerobot's delete_episodes + the side table)."""
+
+    folder: tyro.conf.Positional[Path]
+    """Dataset folder (left as it is)."""
+    episodes: tuple[int, ...]
+    """Episode indices to leave out."""
+    out: Path
+    """Output folder (must not exist)."""
+
+    def run(self) -> int:
+        from lndf.dataset import delete_episodes
+
+        out = delete_episodes(self.folder, list(self.episodes), self.out)
+        print(f"wrote {out} without episodes {', '.join(map(str, self.episodes))}")
+        return 0
+
+
+@dataclass
+class Attach:
+    """Carry the lndf side table over to a dataset rebuilt by lerobot's edit tools."""
+
+    folder: tyro.conf.Positional[Path]
+    """Dataset written by lerobot-edit-dataset (delete_episodes, split, merge)."""
+    source: tuple[Path, ...]
+    """The dataset(s) it was made from."""
+
+    def run(self) -> int:
+        from lndf.dataset import attach_side_table
+
+        n = attach_side_table(self.folder, list(self.source))
+        print(f"attached the side table of {n} episodes to {self.folder}")
+        return 0
+
+
+DatasetCommand = Union[
+    Annotated[Export, tyro.conf.subcommand("export")],
+    Annotated[Info, tyro.conf.subcommand("info")],
+    Annotated[Push, tyro.conf.subcommand("push")],
+    Annotated[Download, tyro.conf.subcommand("download")],
+    Annotated[Delete, tyro.conf.subcommand("delete")],
+    Annotated[Attach, tyro.conf.subcommand("attach")],
+]

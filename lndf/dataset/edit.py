@@ -1,0 +1,38 @@
+"""Edits through lerobot's own tools that keep the lndf side table."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from lndf.dataset import layout
+
+__all__ = ["delete_episodes"]
+
+
+def delete_episodes(dataset_dir: str | os.PathLike, episode_indices: list[int], out_dir: str | os.PathLike) -> Path:
+    """A copy of the dataset without ``episode_indices`` at ``out_dir`` (which must not exist):
+    lerobot's ``delete_episodes`` (what ``lerobot-edit-dataset`` runs), then the side table
+    carried over; written through a temporary folder."""
+    from lndf.dataset import _lerobot
+    from lndf.dataset.errors import DatasetError
+    from lndf.dataset.export import _temp_sibling, move_into_place, remove_stale_temps
+    from lndf.dataset.load import _repo_id, attach_side_table
+
+    src, out = Path(dataset_dir), Path(out_dir)
+    layout.check_lndf_features(src, layout.read_info(src))
+    if out.parent.is_dir():
+        remove_stale_temps(out)
+    if out.exists():
+        raise DatasetError(f"{out} already exists; choose another output folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _temp_sibling(out, "partial")
+    try:
+        _lerobot.delete_episodes(src, _repo_id(src), sorted({int(i) for i in episode_indices}), tmp)
+        attach_side_table(tmp, [src])
+        move_into_place(tmp, out, overwrite=False)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out

@@ -1,0 +1,147 @@
+"""What an lndf demo dataset holds on disk, on top of LeRobot v3.0's own files.
+
+Frame table (lerobot features, one row per frame):
+
+- ``observation.state`` float32 (8): TCP position (m, world), TCP orientation quaternion
+  (w, x, y, z), gripper opening (m) — what a policy observes;
+- ``action`` float32 (8): commanded TCP position, quaternion (w, x, y, z), commanded opening;
+- ``observation.images.<camera>`` (optional): RGB video re-rendered from the MuJoCo state;
+- ``observation.depth.<camera>`` (optional): metric depth video (lerobot's depth pipeline:
+  12-bit log quantisation between 0.01 and 10 m, lossless HEVC; read back in millimetres);
+- ``lndf.*`` (kept out of ``observation.`` so policies do not take them as inputs), float64
+  and exact: ``lndf.T_world_tcp`` and ``lndf.T_world_obj`` (4x4 row-major, 16),
+  ``lndf.gripper_opening_m``, ``lndf.action``, ``lndf.time_s`` (simulation time),
+  ``lndf.qpos`` / ``lndf.qvel`` (the full MuJoCo state: any camera can be re-rendered later),
+  ``lndf.phase_index`` (index into ``PHASES``), ``lndf.episode_uid`` (a stable id of the
+  episode that survives lerobot's tools renumbering episodes).
+
+Side table (``lndf/``, which lerobot's own files never touch): ``lndf/episodes.parquet``, one
+row per episode keyed by ``episode_index`` (and ``episode_uid``): object id, class and mesh file
+(``lndf/objects/<object_id>.obj``, canonical frame, unscaled), scale, ``T_world_obj`` at the
+start, grasp and placement keyposes, fixture frame, task, success flags, the observed point
+cloud (flattened (N*3,)) and the rest of the record as JSON; ``lndf/format.json`` names the
+format and the phase vocabulary.
+
+lerobot's edit tools rebuild a dataset into a new folder without ``lndf/``; the side table is
+joined on ``lndf.episode_uid``, so ``attach_side_table`` carries it over from the source.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from lndf.dataset.errors import (
+    DatasetVersionError,
+    FeatureMismatchError,
+    NotADatasetError,
+)
+
+__all__ = ["FORMAT", "SIDE_DIR", "SIDE_TABLE", "FORMAT_FILE", "OBJECTS_DIR", "STATE_NAMES", "ACTION_NAMES",
+           "IMAGE_PREFIX", "DEPTH_PREFIX", "LNDF_FEATURES", "CODEBASE_VERSION", "check_repo_id", "mesh_file", "read_info", "check_lndf_features", "frame_features"]
+
+FORMAT = "lndf-lerobot-1"
+CODEBASE_VERSION = "v3.0"
+SIDE_DIR = "lndf"
+SIDE_TABLE = "lndf/episodes.parquet"
+FORMAT_FILE = "lndf/format.json"
+OBJECTS_DIR = "lndf/objects"
+IMAGE_PREFIX = "observation.images."
+DEPTH_PREFIX = "observation.depth."
+ROBOT_TYPE = "lndf_parallel_gripper"
+
+STATE_NAMES = ["tcp_x_m", "tcp_y_m", "tcp_z_m", "tcp_qw", "tcp_qx", "tcp_qy", "tcp_qz", "gripper_opening_m"]
+ACTION_NAMES = ["target_tcp_x_m", "target_tcp_y_m", "target_tcp_z_m", "target_tcp_qw", "target_tcp_qx",
+                "target_tcp_qy", "target_tcp_qz", "target_gripper_opening_m"]
+_POSE_NAMES = [f"T{i}{j}" for i in range(4) for j in range(4)]
+
+LNDF_FEATURES = ("lndf.T_world_tcp", "lndf.T_world_obj", "lndf.gripper_opening_m", "lndf.action", "lndf.time_s",
+                 "lndf.qpos", "lndf.qvel", "lndf.phase_index", "lndf.episode_uid")
+
+
+def frame_features(nq: int, nv: int, image_shapes: dict[str, tuple[int, int]], depth: bool = False
+                   ) -> dict[str, dict]:
+    """The lerobot feature schema; ``image_shapes`` maps camera name -> (height, width);
+    ``depth`` adds a depth video per camera."""
+    f = {
+        "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
+        "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES},
+        "lndf.T_world_tcp": {"dtype": "float64", "shape": (16,), "names": _POSE_NAMES},
+        "lndf.T_world_obj": {"dtype": "float64", "shape": (16,), "names": _POSE_NAMES},
+        "lndf.gripper_opening_m": {"dtype": "float64", "shape": (1,), "names": ["gripper_opening_m"]},
+        "lndf.action": {"dtype": "float64", "shape": (8,), "names": ACTION_NAMES},
+        "lndf.time_s": {"dtype": "float64", "shape": (1,), "names": ["sim_time_s"]},
+        "lndf.qpos": {"dtype": "float64", "shape": (nq,), "names": [f"qpos_{i}" for i in range(nq)]},
+        "lndf.qvel": {"dtype": "float64", "shape": (nv,), "names": [f"qvel_{i}" for i in range(nv)]},
+        "lndf.phase_index": {"dtype": "int64", "shape": (1,), "names": ["phase_index"]},
+        "lndf.episode_uid": {"dtype": "int64", "shape": (1,), "names": ["episode_uid"]},
+    }
+    for cam, (h, w) in image_shapes.items():
+        f[IMAGE_PREFIX + cam] = {"dtype": "video", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
+        if depth:
+            f[DEPTH_PREFIX + cam] = {"dtype": "video", "shape": (h, w, 1), "names": ["height", "width", "channels"],
+                                     "info": {"is_depth_map": True}}
+    return f
+
+
+_REPO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,95}/[A-Za-z0-9][A-Za-z0-9._-]{0,95}$")
+
+
+def check_repo_id(repo_id: str) -> str:
+    """``repo_id`` if it is a valid Hub dataset id USER/NAME, else a ``DatasetError``."""
+    from lndf.dataset.errors import DatasetError
+
+    if not _REPO_ID.match(repo_id or "") or ".." in repo_id or repo_id.endswith((".git", ".")):
+        raise DatasetError(f"repo id {repo_id!r} must look like USER/NAME (letters, digits, '-', '_', '.')")
+    return repo_id
+
+
+def mesh_file(object_id: str) -> str:
+    """The side table's mesh path of an object (a file name safe on every file system)."""
+    return f"{OBJECTS_DIR}/{re.sub(r'[^A-Za-z0-9._-]', '_', object_id)}.obj"
+
+
+def read_info(folder: str | Path) -> dict:
+    """``meta/info.json`` of a LeRobot v3.0 dataset folder, or a clear error naming the fix."""
+    folder = Path(folder)
+    if not folder.exists():
+        old = sorted(folder.parent.glob(f".{folder.name}.lndf-old-*")) if folder.parent.is_dir() else []
+        if old:
+            raise NotADatasetError(f"{folder}: no such folder, but an interrupted replace left the dataset at "
+                                   f"{old[0]}; rename it back to {folder}")
+        raise NotADatasetError(f"{folder}: no such folder; pass a LeRobot dataset folder")
+    if not folder.is_dir():
+        raise NotADatasetError(f"{folder} is a file; pass a LeRobot dataset folder (with meta/info.json)")
+    info_path = folder / "meta" / "info.json"
+    if not info_path.is_file():
+        if any(folder.glob("demo_*.json")):
+            raise NotADatasetError(f"{folder} holds interim lndf demos, not a LeRobot dataset; convert it with "
+                                   f"'lndf dataset export --demos {folder} --out NEW_FOLDER'")
+        raise NotADatasetError(f"{folder} is not a LeRobot dataset (no meta/info.json); pass the folder that "
+                               "holds meta/, data/ (and videos/)")
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise NotADatasetError(f"{info_path} is not readable JSON ({exc}); the dataset is damaged") from exc
+    version = str(info.get("codebase_version", "?"))
+    if version != CODEBASE_VERSION:
+        if version.startswith(("v1", "v2")):
+            raise DatasetVersionError(
+                f"{folder} is a LeRobot {version} dataset; lerobot 0.6 reads v3.0 only. Convert it in place with "
+                f"'python -m lerobot.scripts.convert_dataset_v21_to_v30 --repo-id=USER/NAME --root={folder} "
+                "--push-to-hub=false' (v2.0 datasets first need lerobot's v2.0 -> v2.1 converter)")
+        raise DatasetVersionError(f"{folder}: codebase_version {version!r} is not supported (expected "
+                                  f"{CODEBASE_VERSION}); use a lerobot release that reads it")
+    if not any((folder / "data").glob("*/*.parquet")):
+        raise NotADatasetError(f"{folder} has meta/info.json but no data/*/*.parquet files; the dataset is "
+                               "incomplete (an interrupted write or download): export or download it again")
+    return info
+
+
+def check_lndf_features(folder: Path, info: dict) -> None:
+    missing = [k for k in ("observation.state", "action", *LNDF_FEATURES) if k not in info.get("features", {})]
+    if missing:
+        raise FeatureMismatchError(
+            f"{folder} is a LeRobot dataset but not an lndf demo dataset: missing features {', '.join(missing)}; "
+            "lndf reads datasets written by 'lndf dataset export' (lerobot itself can still load this one)")

@@ -1,0 +1,366 @@
+"""lndf.dataset: demos -> LeRobot v3.0 dataset -> demos, checked with lerobot's own reader and edit tools."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lndf.cli import main
+from lndf.dataset import (
+    DatasetError,
+    DatasetVersionError,
+    FeatureMismatchError,
+    NotADatasetError,
+    SideTableError,
+    attach_side_table,
+    dataset_info,
+    export_demos,
+    layout,
+    load_demos,
+    object_mesh_path,
+)
+from lndf.dataset import delete_episodes as lndf_delete_episodes
+from lndf.geometry import quat_wxyz_from_matrix
+from tests.dataset_demos import assert_demos_equal, oracle_demos
+
+REPO = "tester/lndf_demos"
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return oracle_demos()
+
+
+@pytest.fixture(scope="module")
+def dataset(demos, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ds") / "demos"
+    export_demos(demos, out, repo_id=REPO, progress=False)
+    return out
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_round_trip_is_exact(demos, dataset):
+    back = load_demos(dataset)
+    assert len(back) == len(demos)
+    for a, b in zip(demos, back):
+        assert_demos_equal(a, b)
+    assert [d.task for d in load_demos(dataset, episodes=[1])] == [demos[1].task]
+
+
+def test_layout_side_table_and_mesh(demos, dataset):
+    import trimesh
+
+    from lndf.dataset import _lerobot
+    from lndf.objects.families import make_object
+
+    assert _lerobot.codebase_version() == layout.CODEBASE_VERSION
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and info["total_episodes"] == len(demos)
+    assert info["features"]["observation.state"]["names"] == layout.STATE_NAMES
+    assert not any(k.startswith("observation.") for k in layout.LNDF_FEATURES)
+    assert (dataset / "README.md").read_text().startswith("---\n")
+    for i, d in enumerate(demos):
+        mesh = trimesh.load(object_mesh_path(dataset, i), force="mesh")
+        ref = make_object(d.object_ref["category"], d.object_ref["seed"]).mesh
+        np.testing.assert_allclose(mesh.bounds, ref.bounds, atol=1e-6)
+    summary = dataset_info(dataset)
+    assert summary["lndf"] and summary["episodes"] == len(demos)
+    assert summary["successful_episodes"] == sum(d.trajectory.success for d in demos)
+    assert summary["task_names"] == {d.task: 1 for d in demos}
+
+
+def test_lerobot_loads_it_and_a_dataloader_iterates(demos, dataset):
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset(REPO, root=dataset, video_backend="pyav")
+    total = sum(len(d.trajectory) for d in demos)
+    assert len(ds) == total and ds.num_episodes == len(demos) and ds.fps == 20
+    loader = torch.utils.data.DataLoader(ds, batch_size=32, shuffle=False)
+    n = 0
+    for batch in loader:
+        n += len(batch["index"])
+        assert batch["observation.state"].dtype == torch.float32 and batch["observation.state"].shape[1] == 8
+        assert batch["action"].shape[1] == 8
+    assert n == total
+    first = ds[0]
+    T = demos[0].trajectory.T_world_tcp[0]
+    expected = np.concatenate([T[:3, 3], quat_wxyz_from_matrix(T[:3, :3]), [demos[0].trajectory.gripper_opening_m[0]]])
+    np.testing.assert_allclose(first["observation.state"].numpy(), expected, atol=1e-6)
+    np.testing.assert_allclose(first["action"].numpy(), demos[0].trajectory.action[0], atol=1e-6)
+    assert first["task"] == demos[0].task
+
+
+def test_append_demos(demos, tmp_path, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lndf.dataset import _lerobot, append_demos
+
+    out = export_demos(demos[:2], tmp_path / "grow", repo_id=REPO, progress=False)
+    before = _tree(out)
+    with pytest.raises(DatasetError, match="duplicates an episode"):
+        append_demos(out, [demos[0]], progress=False)
+    real = _lerobot.write_episode
+
+    def interrupted(ds, columns, task):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_lerobot, "write_episode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        append_demos(out, [demos[2]], progress=False)
+    assert _tree(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["grow"]
+    monkeypatch.setattr(_lerobot, "write_episode", real)
+    append_demos(out, [demos[2]], progress=False)
+    back = load_demos(out)
+    assert len(back) == 3
+    for a, b in zip(demos, back):
+        assert_demos_equal(a, b)
+    ds = LeRobotDataset(REPO, root=out, video_backend="pyav")
+    assert ds.num_episodes == 3 and len(ds) == sum(len(d.trajectory) for d in demos)
+    assert int(ds[len(ds) - 1]["episode_index"]) == 2
+    assert dataset_info(out)["side_table_episodes"] == 3
+
+
+def test_lerobot_delete_episodes_then_attach(demos, dataset, tmp_path):
+    from lerobot.datasets.dataset_tools import delete_episodes
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    edited = tmp_path / "edited"
+    delete_episodes(LeRobotDataset(REPO, root=dataset, video_backend="pyav"), [0], output_dir=edited, repo_id=REPO)
+    with pytest.raises(SideTableError, match="lndf dataset attach"):
+        load_demos(edited)
+    assert attach_side_table(edited, [dataset]) == len(demos) - 1
+    back = load_demos(edited)
+    assert len(back) == len(demos) - 1
+    for a, b in zip(demos[1:], back):
+        assert_demos_equal(a, b)
+    assert object_mesh_path(edited, 0).is_file()
+
+    kept = lndf_delete_episodes(dataset, [0, 2], tmp_path / "kept")
+    assert [d.task for d in load_demos(kept)] == [demos[1].task]
+    with pytest.raises(SideTableError, match="none of the sources"):
+        attach_side_table(edited, [kept])
+    with pytest.raises(DatasetError, match="Invalid episode indices"):
+        lndf_delete_episodes(dataset, [7], tmp_path / "bad")
+    assert not (tmp_path / "bad").exists() and not list(tmp_path.glob(".bad.lndf-*"))
+
+
+def test_lerobot_merge_then_attach_from_both_sources(demos, tmp_path):
+    from lerobot.datasets.dataset_tools import merge_datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    a = export_demos(demos[:2], tmp_path / "a", repo_id="tester/a", progress=False)
+    b = export_demos(demos[2:], tmp_path / "b", repo_id="tester/b", progress=False)
+    merged = tmp_path / "merged"
+    merge_datasets([LeRobotDataset("tester/a", root=a, video_backend="pyav"),
+                    LeRobotDataset("tester/b", root=b, video_backend="pyav")], "tester/merged", output_dir=merged)
+    assert attach_side_table(merged, [a, b]) == len(demos)
+    for x, y in zip(demos, load_demos(merged)):
+        assert_demos_equal(x, y)
+
+
+def test_lerobot_edit_dataset_cli_in_place(demos, dataset, tmp_path):
+    work = tmp_path / "work"
+    shutil.copytree(dataset, work)
+    cli = Path(sys.executable).with_name("lerobot-edit-dataset")
+    r = subprocess.run([str(cli), "--repo_id", REPO, "--root", str(work), "--new_root", str(work),
+                        "--operation.type", "delete_episodes", "--operation.episode_indices", "[1]"],
+                       capture_output=True, text=True, timeout=120, check=False)
+    assert r.returncode == 0, r.stderr[-2000:]
+    old = work.with_name("work_old")
+    with pytest.raises(SideTableError, match="work_old"):
+        load_demos(work)
+    assert main(["dataset", "attach", str(work), "--source", str(old)]) == 0
+    back = load_demos(work)
+    assert [d.task for d in back] == [demos[0].task, demos[2].task]
+    assert_demos_equal(demos[2], back[1])
+
+
+@pytest.mark.skipif(not __import__("lndf.sim.cameras", fromlist=["x"]).gl_available(), reason="needs GL rendering")
+def test_video_export_renders_rgb_and_depth_from_qpos(demos, tmp_path):
+    from lndf.dataset import _lerobot
+    from lndf.dataset.render import render_episode
+
+    demo = demos[1]
+    cam = demo.cameras[0].name
+    out = export_demos([demo], tmp_path / "video", repo_id=REPO, cameras=[cam], image_size=(64, 48),
+                       video_codec="h264", depth=True, progress=False)
+    assert list((out / "videos" / f"observation.images.{cam}").rglob("*.mp4"))
+    assert list((out / "videos" / f"observation.depth.{cam}").rglob("*.mp4"))
+    assert not (out / "images").exists()
+    assert dataset_info(out)["cameras"] == [cam]
+    ds = _lerobot.open_dataset(out, REPO)
+    rows = np.array([0, len(demo.trajectory) // 2, len(demo.trajectory) - 1])
+    decoded = _lerobot.episode_video_frames(ds, f"observation.images.{cam}", rows)
+    rendered = render_episode(demo, [cam], 64, 48, depth=True)[cam]
+    rgb = rendered["rgb"][rows]
+    assert decoded.shape == rgb.shape == (3, 48, 64, 3)
+    assert rgb.std() > 5  # a real image, not a blank frame
+    assert np.abs(decoded.astype(float) - rgb.astype(float)).mean() < 12  # lossy h264 at crf 30
+    depth_m = rendered["depth"][rows[1], ..., 0]
+    assert 0.3 < depth_m.min() < 1.5 and depth_m.max() == pytest.approx(demo.cameras[0].far_m)
+    depth_mm = ds[int(rows[1])][f"observation.depth.{cam}"].numpy()[0]
+    near = depth_m < 2.0  # the scene, not the far plane
+    np.testing.assert_allclose(depth_mm[near] / 1000.0, depth_m[near], rtol=0.005, atol=0.002)
+    assert_demos_equal(demo, load_demos(out)[0])
+
+    from lndf.dataset import append_demos
+
+    append_demos(out, [demos[0]], progress=False)
+    ds = _lerobot.open_dataset(out, REPO)
+    last = len(ds) - 1
+    decoded = _lerobot.episode_video_frames(ds, f"observation.images.{cam}", np.array([last]))
+    rendered = render_episode(demos[0], [cam], 64, 48)[cam]["rgb"][-1:]
+    assert np.abs(decoded.astype(float) - rendered.astype(float)).mean() < 12
+    assert [d.task for d in load_demos(out)] == [demo.task, demos[0].task]
+
+
+def test_no_gl_skips_images_with_a_message(demos, tmp_path, monkeypatch, capsys):
+    from lndf.dataset import render
+
+    monkeypatch.setattr(render, "rgb_available", lambda: (False, "MUJOCO_GL=egl: no EGL display"))
+    out = export_demos([demos[1]], tmp_path / "noimg", repo_id=REPO, cameras=[demos[1].cameras[0].name],
+                       depth=True, progress=False)
+    assert "no RGB images" in capsys.readouterr().err
+    info = dataset_info(out)
+    assert info["cameras"] == [] and not any(k.startswith("observation.depth") for k in info["features"])
+    assert_demos_equal(demos[1], load_demos(out)[0])
+
+
+# -- bad input ------------------------------------------------------------------------------
+
+
+def test_not_a_dataset(tmp_path, demos):
+    from lndf.demos.io import save_demo
+
+    with pytest.raises(NotADatasetError, match="no such folder"):
+        load_demos(tmp_path / "missing")
+    (tmp_path / "file.txt").write_text("x")
+    with pytest.raises(NotADatasetError, match="is a file"):
+        dataset_info(tmp_path / "file.txt")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(NotADatasetError, match="no meta/info.json"):
+        load_demos(tmp_path / "empty")
+    save_demo(demos[1], tmp_path / "interim" / "demo_000")
+    with pytest.raises(NotADatasetError, match="lndf dataset export --demos"):
+        load_demos(tmp_path / "interim")
+
+
+def test_v21_dataset_says_how_to_convert(tmp_path):
+    old = tmp_path / "old"
+    (old / "meta").mkdir(parents=True)
+    (old / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v2.1", "fps": 30, "features": {}}))
+    with pytest.raises(DatasetVersionError, match="convert_dataset_v21_to_v30"):
+        load_demos(old)
+
+
+def test_foreign_lerobot_dataset_is_not_lndf(tmp_path):
+    from lndf.dataset import _lerobot
+
+    feats = {"observation.state": {"dtype": "float32", "shape": (2,), "names": ["a", "b"]},
+             "action": {"dtype": "float32", "shape": (2,), "names": ["a", "b"]}}
+    root = tmp_path / "foreign"
+    with _lerobot.writer(root, "someone/else", 10, feats, robot_type="x", video_codec=None) as ds:
+        _lerobot.write_episode(ds, {"observation.state": np.zeros((3, 2), np.float32),
+                                    "action": np.zeros((3, 2), np.float32)}, "push")
+    assert dataset_info(root)["lndf"] is False
+    with pytest.raises(FeatureMismatchError, match="missing features lndf"):
+        load_demos(root)
+
+
+def test_mismatched_demos_write_nothing(demos, tmp_path):
+    import dataclasses
+
+    t = demos[1].trajectory
+    other = dataclasses.replace(demos[1], trajectory=dataclasses.replace(t, qpos=t.qpos[:, :10]))
+    with pytest.raises(FeatureMismatchError, match="qpos"):
+        export_demos([demos[0], other], tmp_path / "bad", repo_id=REPO, progress=False)
+    slow = dataclasses.replace(demos[1], trajectory=dataclasses.replace(t, fps=10.0))
+    with pytest.raises(FeatureMismatchError, match="frame rates"):
+        export_demos([demos[0], slow], tmp_path / "bad", repo_id=REPO, progress=False)
+    with pytest.raises(FeatureMismatchError, match="does not resample"):
+        export_demos([demos[0]], tmp_path / "bad", repo_id=REPO, fps=30, progress=False)
+    with pytest.raises(DatasetError, match="USER/NAME"):
+        export_demos([demos[0]], tmp_path / "bad", repo_id="noslash", progress=False)
+    with pytest.raises(DatasetError, match="duplicate"):
+        export_demos([demos[0], demos[0]], tmp_path / "bad", repo_id=REPO, progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupted_write_leaves_nothing_and_keeps_the_old_dataset(demos, dataset, tmp_path, monkeypatch):
+    from lndf.dataset import _lerobot
+
+    target = tmp_path / "target"
+    shutil.copytree(dataset, target)
+    before = _tree(target)
+    real = _lerobot.write_episode
+    calls = []
+
+    def interrupted(ds, columns, task):
+        calls.append(task)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        real(ds, columns, task)
+
+    monkeypatch.setattr(_lerobot, "write_episode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        export_demos(demos, target, repo_id=REPO, overwrite=True, progress=False)
+    with pytest.raises(KeyboardInterrupt):
+        calls.clear()
+        export_demos(demos, tmp_path / "fresh", repo_id=REPO, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["target"]
+    assert _tree(target) == before
+    with pytest.raises(DatasetError, match="already exists"):
+        export_demos(demos, target, repo_id=REPO, progress=False)
+
+
+def test_stale_temps_of_a_killed_write_are_cleaned_up(demos, dataset, tmp_path):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".out.lndf-partial-{dead.pid}"
+    (stale / "meta").mkdir(parents=True)
+    export_demos([demos[1]], tmp_path / "out", repo_id=REPO, progress=False)
+    assert not stale.exists() and (tmp_path / "out" / "meta" / "info.json").is_file()
+    # Killed between the two renames of a replace: the old dataset is put back, not deleted.
+    shutil.copytree(dataset, tmp_path / f".swap.lndf-old-{dead.pid}")
+    with pytest.raises(DatasetError, match="already exists"):
+        export_demos([demos[1]], tmp_path / "swap", repo_id=REPO, progress=False)
+    assert len(load_demos(tmp_path / "swap")) == len(demos)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "swap"]
+
+
+def test_cli_export_info_and_errors(demos, tmp_path, capsys):
+    from lndf.demos.io import save_demo
+
+    for i, d in enumerate(demos[:2]):
+        save_demo(d, tmp_path / "demos" / f"demo_{i:03d}")
+    out = tmp_path / "ds"
+    assert main(["dataset", "export", "--demos", str(tmp_path / "demos"), "--out", str(out), "--repo-id", REPO]) == 0
+    assert "wrote 2 episodes" in capsys.readouterr().out
+    for a, b in zip(demos[:2], load_demos(out)):
+        assert_demos_equal(a, b)
+    assert main(["dataset", "info", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "LeRobot v3.0, 2 episodes" in text and "lndf.qpos" in text
+    assert main(["dataset", "info", str(out), "--json-output"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 2
+    save_demo(demos[2], tmp_path / "more" / "demo_000")
+    assert main(["dataset", "export", "--demos", str(tmp_path / "more"), "--out", str(out), "--append"]) == 0
+    assert "appended 1 episodes" in capsys.readouterr().out
+    assert main(["dataset", "delete", str(out), "--episodes", "0", "2", "--out", str(tmp_path / "one")]) == 0
+    capsys.readouterr()
+    assert [d.task for d in load_demos(tmp_path / "one")] == [demos[1].task]
+    assert main(["dataset", "info", str(tmp_path / "demos")]) == 2
+    assert "lndf dataset export --demos" in capsys.readouterr().err
+    assert main(["dataset", "export", "--demos", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
+    assert "no demo_*.json" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
