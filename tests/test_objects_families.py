@@ -120,3 +120,9 @@ def test_bad_arguments():
         make_object("teapot", 1)
     with pytest.raises(ParameterError, match="seed"):
         make_object("mug", -3)
+
+
+def test_bug_mug_322_union_not_watertight():
+    """manifold3d's union once came out open for this mug's handle; the object is redrawn."""
+    mesh = make_object("mug", 322).mesh
+    assert mesh.is_watertight and mesh.body_count == 1 and mesh.euler_number == 0

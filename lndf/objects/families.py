@@ -338,11 +338,12 @@ def make_object(category: str, seed: int) -> ProceduralObject:
         raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
     rng = _rng(category, seed)
-    # A few sampled shapes cannot carry a finger-sized handle: draw again from the same stream.
+    # A few sampled shapes cannot carry a finger-sized handle, and rarely manifold3d's union of a
+    # tangent-grazing tube is not closed: draw again from the same stream (still deterministic).
     for _ in range(50):
         try:
             return _build(category, seed, rng)
-        except ParameterError:
+        except (ParameterError, GeometryError):
             continue
     raise GeometryError(f"could not build {category} seed {seed}: no valid handle in 50 draws")
 

@@ -1,0 +1,155 @@
+"""Training configurations. ``cpu`` is what trains the shipped checkpoints on this project's 2-core
+machines in under an hour (figures in docs/model.md); ``paper`` is the reference's recipe (spec
+§1.1, §2.6: 128 channels, f_maps 32, batch 6, Adam 1e-4, 600k occupancy-only steps then
+contrastive fine-tuning) for a GPU."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+from lndf.errors import ParameterError
+from lndf.model.lndf_net import LNDFConfig
+from lndf.model.ndf_net import NDFConfig
+from lndf.training.data import DataConfig
+
+__all__ = ["TrainConfig", "CONFIG_NAMES", "get_config", "config_from_dict"]
+
+LOSSES = ("distance", "hard", "occupancy")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on; stored in every checkpoint."""
+
+    model: Literal["lndf", "ndf"] = "lndf"
+    """Which network to train."""
+    lndf: LNDFConfig = field(default_factory=LNDFConfig)
+    ndf: NDFConfig = field(default_factory=NDFConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    val_data: DataConfig = field(default_factory=lambda: DataConfig(objects_per_category=20, split="val", seed=1))
+    loss: Literal["distance", "hard", "occupancy"] = "distance"
+    """"distance" (the method), "hard" (one-hot contrast ablation) or "occupancy" (BCE only).
+    The NDF network always trains on occupancy only, as in the reference."""
+    steps: int = 6000
+    """Optimiser steps in all."""
+    occupancy_steps: int = 1000
+    """Steps of stage 1 (occupancy only) before the contrastive term is switched on."""
+    batch_size: int = 6
+    lr: float = 1e-3
+    lr_final_fraction: float = 1.0
+    """Cosine decay of the learning rate to this fraction at the last step (1.0 = constant)."""
+    contrast_weight: float = 0.1
+    contrast_others: int = 256
+    """Occupied points besides the anchor in each contrastive row (the reference: 256)."""
+    target_offset_m: float = 0.002
+    cloud_points: int = 1000
+    """Cloud points per training sample."""
+    queries_per_class: int = 750
+    """Occupied and free queries per training sample (each)."""
+    val_every: int = 250
+    val_batches: int = 10
+    checkpoint_every: int = 250
+    seed: int = 0
+    max_minutes: float | None = None
+    """Stop (with a checkpoint) once training has used this much wall time, resumes included."""
+
+    def validate(self) -> "TrainConfig":
+        if self.model not in ("lndf", "ndf"):
+            raise ParameterError(f"model must be 'lndf' or 'ndf', got {self.model!r}")
+        if self.loss not in LOSSES:
+            raise ParameterError(f"loss must be one of {LOSSES}, got {self.loss!r}")
+        for name in ("steps", "batch_size", "cloud_points", "queries_per_class", "val_every",
+                     "val_batches", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ParameterError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.occupancy_steps < 0:
+            raise ParameterError("occupancy_steps must be >= 0")
+        if self.lr <= 0 or not 0 < self.lr_final_fraction <= 1:
+            raise ParameterError("lr must be > 0 and lr_final_fraction in (0, 1]")
+        if self.uses_contrast and self.contrast_others + 1 > self.queries_per_class:
+            raise ParameterError(f"contrast_others + 1 = {self.contrast_others + 1} exceeds "
+                                 f"queries_per_class = {self.queries_per_class}")
+        self.lndf.validate()
+        self.ndf.validate()
+        self.data.validate()
+        self.val_data.validate()
+        return self
+
+    @property
+    def uses_contrast(self) -> bool:
+        return self.model == "lndf" and self.loss != "occupancy"
+
+    @property
+    def model_config(self) -> LNDFConfig | NDFConfig:
+        return self.lndf if self.model == "lndf" else self.ndf
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def config_from_dict(d: dict[str, Any]) -> TrainConfig:
+    """Inverse of ``TrainConfig.to_dict`` (tuples restored)."""
+    d = dict(d)
+    nested = {"lndf": LNDFConfig, "ndf": NDFConfig, "data": DataConfig, "val_data": DataConfig}
+    for key, cls in nested.items():
+        if key in d:
+            sub = dict(d[key])
+            for f in dataclasses.fields(cls):
+                if isinstance(sub.get(f.name), list):
+                    sub[f.name] = tuple(sub[f.name])
+            d[key] = cls(**sub)
+    return TrainConfig(**d)
+
+
+def _cpu(model: str) -> TrainConfig:
+    # Chosen by the pilots in docs/model.md: a 24^3 grid trains ~3x faster per step than 32^3 on
+    # the CPU for a similar voxel size (the adaptive extent), and the occupancy and contrastive
+    # terms train jointly from the first step (the contrastive pass already trains occupancy on
+    # both copies, so a separate occupancy stage buys no extra samples per CPU-second). A constant
+    # learning rate makes every checkpoint of the run a reproducible end point (--steps k).
+    return TrainConfig(
+        model=model,  # type: ignore[arg-type]
+        lndf=LNDFConfig(c_dim=32, hidden_dim=32, grid_resolution=24, unet_f_maps=16),
+        ndf=NDFConfig(latent_dim=128, hidden_dim=64, decoder_hidden=128, k_neighbours=10),
+        data=DataConfig(objects_per_category=1000, views_per_object=1),
+        steps=1800,
+        occupancy_steps=0,
+        batch_size=6 if model == "lndf" else 8,
+        lr=1e-3,
+        lr_final_fraction=1.0,
+        val_every=100,
+        val_batches=4,
+        checkpoint_every=100,
+    )
+
+
+def _paper(model: str) -> TrainConfig:
+    return TrainConfig(
+        model=model,  # type: ignore[arg-type]
+        lndf=LNDFConfig(),
+        ndf=NDFConfig(),
+        data=DataConfig(objects_per_category=3000, views_per_object=4),
+        steps=660_000,
+        occupancy_steps=600_000,
+        batch_size=6 if model == "lndf" else 16,
+        lr=1e-4,
+        lr_final_fraction=1.0,
+        val_every=1000,
+        checkpoint_every=1000,
+    )
+
+
+_FACTORIES = {"cpu": _cpu, "paper": _paper}
+CONFIG_NAMES = tuple(_FACTORIES)
+
+
+def get_config(name: str, model: str = "lndf", **overrides: Any) -> TrainConfig:
+    """Named config ``name`` ("cpu" or "paper") for ``model``, with top-level field overrides."""
+    if name not in _FACTORIES:
+        raise ParameterError(f"unknown config {name!r}; choose one of {', '.join(CONFIG_NAMES)}")
+    if model not in ("lndf", "ndf"):
+        raise ParameterError(f"model must be 'lndf' or 'ndf', got {model!r}")
+    cfg = _FACTORIES[name](model)
+    return dataclasses.replace(cfg, **overrides).validate()

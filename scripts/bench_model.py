@@ -1,0 +1,104 @@
+"""Model benchmarks (medians of repeats, on whatever device is given):
+
+- training iterations/s per named config (occupancy stage and contrastive stage);
+- encoder latency per cloud (1000 and 2000 points);
+- descriptor throughput for the transfer optimiser's access pattern: one encoded cloud,
+  20 query sets x 1000 points, forward only and forward + backward to the points.
+
+    nice -n 10 python scripts/bench_model.py [--device cpu] [--threads 2] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import torch
+
+from lndf.model import build_model
+from lndf.training.configs import get_config
+from lndf.training.data import Batch
+from lndf.training.trainer import training_step
+
+
+def _median_s(fn, repeats: int, device: torch.device) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+        t = time.perf_counter()
+        fn()
+        if device.type == "cuda":
+            torch.cuda.synchronize()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def _batch(cfg, device) -> Batch:
+    g = torch.Generator().manual_seed(0)
+    B, N, Q = cfg.batch_size, cfg.cloud_points, cfg.queries_per_class
+    cloud = torch.randn(B, N, 3, generator=g) * 0.05
+    queries = torch.randn(B, 2 * Q, 3, generator=g) * 0.05
+    labels = torch.cat([torch.ones(B, Q), torch.zeros(B, Q)], dim=1)
+    R = torch.eye(3).expand(B, 3, 3).contiguous()
+    return Batch(cloud, queries, labels, cloud, queries, R).to(device)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--configs", nargs="+", default=["cpu:lndf", "cpu:ndf", "paper:lndf"])
+    args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    print(f"device {device}, torch threads {torch.get_num_threads()}, repeats {args.repeats}")
+    for spec in args.configs:
+        bench_config(spec, args.repeats, device)
+
+
+def bench_config(spec: str, repeats: int, device: torch.device) -> None:
+    """Benchmark one ``config:kind`` (e.g. ``cpu:lndf``)."""
+    name, kind = spec.split(":")
+    cfg = get_config(name, kind)
+    torch.manual_seed(0)
+    model = build_model(kind, cfg.model_config).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    batch = _batch(cfg, device)
+    stages = ["occupancy", "contrastive"] if cfg.uses_contrast else ["occupancy"]
+    for stage in stages:
+        def step(stage=stage):
+            loss, _ = training_step(model, batch, cfg, stage, 0)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        s = _median_s(step, repeats, device)
+        print(f"train  {spec:<11} {stage:<11} batch {cfg.batch_size:>2}: {s:6.3f} s/step  {1 / s:6.2f} it/s")
+    model.eval()
+    for n in (1000, 2000):
+        cloud = torch.randn(1, n, 3, device=device) * 0.05
+        with torch.no_grad():
+            s = _median_s(lambda cloud=cloud: model.encode(cloud), repeats, device)
+        print(f"encode {spec:<11} {n} points: {1000 * s:7.1f} ms/cloud")
+    cloud = torch.randn(1, 1500, 3, device=device) * 0.05
+    with torch.no_grad():
+        latent = model.encode(cloud)
+    q = torch.randn(1, 20, 1000, 3, device=device) * 0.05
+    with torch.no_grad():
+        s = _median_s(lambda: model.query(latent, q), repeats, device)
+    print(f"query  {spec:<11} 20x1000 forward:          {20000 / s / 1e6:6.2f} M points/s ({1000 * s:.1f} ms)")
+    qg = q.clone().requires_grad_(True)
+
+    def fwd_bwd():
+        out = model.query(latent, qg)
+        out.descriptors.sum().backward()
+    s = _median_s(fwd_bwd, repeats, device)
+    print(f"query  {spec:<11} 20x1000 forward+backward: {20000 / s / 1e6:6.2f} M points/s ({1000 * s:.1f} ms)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Reproduce the shipped default checkpoints: train L-NDF and NDF with the `cpu` config (fixed
+# step counts and seeds, so the weights are the same on any CPU machine), then evaluate them and
+# write lndf/assets/checkpoints/{lndf,ndf}_default.{pt,json}.
+#
+#   scripts/train_default.sh            # both networks, side by side, one thread each
+#   LNDF_STEPS=N NDF_STEPS=M scripts/train_default.sh   # end at the shipped steps (see the .json)
+#   MAX_MINUTES=58 scripts/train_default.sh             # also stop each run after 58 minutes
+#
+# Interrupted? Run it again: each run resumes from its last checkpoint and ends where an
+# uninterrupted run would have. Logs: runs/default_{lndf,ndf}.log; curves in runs/default_*/loss.png.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-.venv/bin/python}
+OUT=${OUT:-runs}
+mkdir -p "$OUT"
+
+train() {  # train KIND [STEPS]
+  local kind=$1 steps=${2:-} dir="$OUT/default_$1" args=()
+  [[ -f "$dir/checkpoints/last.pt" ]] && args+=(--resume)
+  [[ -n "$steps" ]] && args+=(--steps "$steps")
+  [[ -n "${MAX_MINUTES:-}" ]] && args+=(--max-minutes "$MAX_MINUTES")
+  nice -n 10 "$PY" -m lndf.cli train --config cpu --model "$kind" --out "$dir" \
+    --data-root "$OUT/data" --threads 1 "${args[@]}" >>"$OUT/default_$kind.log" 2>&1
+}
+
+train lndf "${LNDF_STEPS:-}" &
+train ndf "${NDF_STEPS:-}" &
+wait
+"$PY" scripts/ship_checkpoint.py "$OUT/default_lndf"
+"$PY" scripts/ship_checkpoint.py "$OUT/default_ndf"

@@ -1,0 +1,72 @@
+"""Training data: exact labels, balance, augmentation consistency, determinism, resumable shards."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from lndf.objects.families import make_object
+from lndf.training.data import DataConfig, ShardSampler, generate_shards, load_shards, make_sample, surface_cloud
+
+CFG = DataConfig(objects_per_category=2, cloud_source="surface", cloud_points=300, queries_per_class=200,
+                 shard_size=4)
+
+
+def test_sample_labels_are_exact_and_balanced():
+    s = make_sample("mug", 5, np.random.default_rng(0), CFG, surface_cloud)
+    assert s["cloud"].shape == (300, 3) and s["queries"].shape == (400, 3)
+    assert np.allclose(s["cloud"].mean(0), 0, atol=1e-6)
+    # map the stored queries back into the object frame and ask the object itself
+    T = s["T_world_obj"]
+    q_world = s["queries"].astype(np.float64) + s["centre_world"]
+    q_obj = (q_world - T[:3, 3]) @ T[:3, :3]
+    inside = make_object("mug", 5).contains(q_obj / s["scale"])
+    assert inside[:200].all() and not inside[200:].any()
+
+
+def test_same_seed_same_bytes():
+    a = make_sample("bowl", 3, np.random.default_rng(1), CFG, surface_cloud)
+    b = make_sample("bowl", 3, np.random.default_rng(1), CFG, surface_cloud)
+    for k in a:
+        assert np.array_equal(a[k], b[k])
+
+
+def test_shards_resume_and_reproduce(tmp_path):
+    folder = generate_shards(CFG, tmp_path, progress=False)
+    first = load_shards(folder)
+    assert len(first) == 6
+    (folder / "shard_00001.npz").unlink()
+    generate_shards(CFG, tmp_path, progress=False)
+    again = load_shards(folder)
+    assert np.array_equal(first.queries, again.queries) and np.array_equal(first.cloud, again.cloud)
+    assert sorted(set(first.category.tolist())) == [0, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def shards(tmp_path_factory):
+    return load_shards(generate_shards(CFG, tmp_path_factory.mktemp("d"), progress=False))
+
+
+def test_augmented_pairs_are_the_same_object_points(shards):
+    sampler = ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0)
+    b = sampler.batch(4)
+    assert b.cloud.shape == (3, 200, 3) and b.queries.shape == (3, 300, 3) and b.labels.shape == (3, 300)
+    assert torch.allclose(b.cloud.mean(1), torch.zeros(3, 3), atol=1e-6)
+    # the second copy is the first under R2, point for point (so query i is the same object point)
+    assert torch.allclose(b.queries_rot, b.queries @ b.R2.transpose(1, 2), atol=1e-5)
+    assert torch.allclose(b.cloud_rot, b.cloud @ b.R2.transpose(1, 2), atol=1e-5)
+    assert torch.allclose(torch.det(b.R2), torch.ones(3), atol=1e-5)
+    # rotation preserves the distances the contrastive targets are computed from
+    d0 = torch.cdist(b.queries, b.queries, compute_mode="donot_use_mm_for_euclid_dist")
+    d1 = torch.cdist(b.queries_rot, b.queries_rot, compute_mode="donot_use_mm_for_euclid_dist")
+    assert torch.allclose(d0, d1, atol=1e-5)
+    assert b.labels[:, :150].eq(1).all() and b.labels[:, 150:].eq(0).all()
+
+
+def test_batches_depend_only_on_seed_and_step(shards):
+    a = ShardSampler(shards, batch_size=2, cloud_points=100, queries_per_class=50, seed=3)
+    b = ShardSampler(shards, batch_size=2, cloud_points=100, queries_per_class=50, seed=3)
+    b.batch(0)
+    assert torch.equal(a.batch(7).queries, b.batch(7).queries)
+    assert not torch.equal(a.batch(7).queries, a.batch(8).queries)

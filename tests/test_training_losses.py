@@ -1,0 +1,64 @@
+"""Losses: target normalisation, sampling, soft vs hard contrast, any batch size."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch.nn import functional as F
+
+from lndf.errors import ParameterError
+from lndf.training.losses import contrastive_loss, distance_targets, occupancy_bce, sample_contrast_indices
+
+
+def test_distance_targets_normalise_and_decay():
+    d = torch.tensor([[0.0, 0.001, 0.01, 0.1]])
+    p = distance_targets(d, 0.002)
+    assert torch.allclose(p.sum(-1), torch.ones(1))
+    t = 1 / (d + 0.002)
+    assert torch.allclose(p, t / t.sum())
+    assert (p[0, :-1] > p[0, 1:]).all()
+
+
+def test_indices_are_distinct_occupied_points():
+    labels = torch.cat([torch.ones(5, 300), torch.zeros(5, 300)], dim=1)[:, torch.randperm(600)]
+    idx = sample_contrast_indices(labels, 256, torch.Generator().manual_seed(0))
+    assert idx.shape == (5, 257)
+    assert torch.gather(labels, 1, idx).eq(1).all()
+    assert all(len(set(row.tolist())) == 257 for row in idx)
+    with pytest.raises(ParameterError):
+        sample_contrast_indices(labels[:, :100], 256)
+
+
+@pytest.mark.parametrize("batch", [1, 4, 7])
+def test_contrastive_loss_any_batch_and_matches_formula(batch):
+    g = torch.Generator().manual_seed(batch)
+    desc = F.normalize(torch.randn(batch, 50, 8, generator=g), dim=-1)
+    desc_rot = F.normalize(torch.randn(batch, 50, 8, generator=g), dim=-1)
+    pts = torch.randn(batch, 50, 3, generator=g) * 0.05
+    idx = sample_contrast_indices(torch.ones(batch, 50), 20, g)
+    loss = contrastive_loss(desc, desc_rot, pts, idx)
+    expected = 0.0
+    for b in range(batch):
+        logits = desc_rot[b, idx[b]] @ desc[b, idx[b, 0]]
+        p = distance_targets((pts[b, idx[b]] - pts[b, idx[b, 0]]).norm(dim=-1))
+        expected += -(p * torch.log_softmax(logits, 0)).sum() / batch
+    assert torch.allclose(loss, expected, atol=1e-5)
+    hard = contrastive_loss(desc, desc_rot, pts, idx, mode="hard")
+    expected_hard = sum(-torch.log_softmax(desc_rot[b, idx[b]] @ desc[b, idx[b, 0]], 0)[0] for b in range(batch)) / batch
+    assert torch.allclose(hard, expected_hard, atol=1e-5)
+
+
+def test_consistent_descriptors_score_better_than_random():
+    g = torch.Generator().manual_seed(0)
+    pts = torch.randn(2, 300, 3, generator=g) * 0.05
+    # a descriptor that is a smooth function of the point: nearby points have similar descriptors
+    good = F.normalize(torch.cat([torch.sin(40 * pts), torch.cos(40 * pts)], -1), dim=-1)
+    rand = F.normalize(torch.randn(2, 300, 6, generator=g), dim=-1)
+    idx = sample_contrast_indices(torch.ones(2, 300), 256, g)
+    assert contrastive_loss(good, good, pts, idx) < contrastive_loss(rand, rand.roll(1, 1), pts, idx)
+
+
+def test_occupancy_bce():
+    logits = torch.tensor([10.0, -10.0])
+    assert occupancy_bce(logits, torch.tensor([1.0, 0.0])) < 1e-3
+    assert occupancy_bce(logits, torch.tensor([0.0, 1.0])) > 5

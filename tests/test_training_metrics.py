@@ -1,0 +1,32 @@
+"""Health metrics: landmarks lie on the objects, and the evaluation reports every key."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from lndf.model import LNDFConfig, LNDFNet
+from lndf.objects.families import make_object
+from lndf.training.metrics import EvalConfig, evaluate_model, landmark_points
+
+
+def test_landmarks_lie_on_their_features():
+    mug = make_object("mug", 1_000_000)
+    rim = landmark_points(mug, "rim", 16)
+    assert np.allclose(rim[:, 2], mug.landmarks["height_m"])
+    assert np.allclose(np.linalg.norm(rim[:, :2], axis=1), mug.landmarks["rim"]["radius"])
+    handle = landmark_points(mug, "handle", 20)
+    assert mug.contains(handle).all()  # the centre line runs inside the handle tube
+    neck = landmark_points(make_object("bottle", 1_000_000), "neck", 8)
+    assert np.allclose(neck[:, 2], neck[0, 2])
+
+
+def test_evaluate_reports_all_metrics():
+    torch.manual_seed(0)
+    net = LNDFNet(LNDFConfig(c_dim=8, hidden_dim=16, grid_resolution=8, unet_f_maps=8, unet_levels=2))
+    cfg = EvalConfig(objects_per_category=1, cloud_source="surface", cloud_points=300, iou_points=2000,
+                     se3_points=200, se3_transforms=1, corr_points=50, candidate_points=400)
+    m = evaluate_model(net, cfg)
+    for key in ("occupancy_iou", "se3_cosine", "corr_err_mm_same", "corr_err_mm_instance", "corr_err_mm_cross"):
+        assert np.isfinite(m[key])
+    assert 0 <= m["occupancy_iou"] <= 1 and -1 <= m["se3_cosine"] <= 1

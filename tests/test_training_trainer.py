@@ -1,0 +1,96 @@
+"""Trainer: a tiny run lowers both losses; resume continues exactly; runs are seed-deterministic."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from lndf.model import LNDFConfig, NDFConfig, load_model, read_checkpoint
+from lndf.training.configs import TrainConfig, get_config
+from lndf.training.data import DataConfig
+from lndf.training.trainer import RunError, train
+
+DATA = DataConfig(objects_per_category=3, cloud_source="surface", cloud_points=256, queries_per_class=256, shard_size=9)
+VAL = dataclasses.replace(DATA, objects_per_category=1, split="val")
+TINY = TrainConfig(
+    lndf=LNDFConfig(c_dim=8, hidden_dim=16, grid_resolution=8, unet_f_maps=8, unet_levels=2),
+    ndf=NDFConfig(latent_dim=16, hidden_dim=8, decoder_hidden=16, k_neighbours=5, n_blocks=2),
+    data=DATA, val_data=VAL, steps=100, occupancy_steps=30, batch_size=2, lr=3e-3,
+    contrast_others=64, cloud_points=200, queries_per_class=128, val_every=50, val_batches=2,
+    checkpoint_every=50,
+)
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("runs")
+    summary = train(TINY, root / "a", data_root=root / "data", device="cpu", progress=False)
+    return root, summary
+
+
+def test_tiny_run_lowers_both_losses(tiny_run):
+    root, summary = tiny_run
+    rows = _rows(root / "a" / "train.csv")
+    assert summary.steps_done == 100 and len(rows) == 100
+    occ = np.array([float(r["occ_loss"]) for r in rows])
+    lat = np.array([float(r["contrast_loss"]) for r in rows[30:]])
+    assert occ[-15:].mean() < occ[:15].mean() - 0.1
+    assert lat[-15:].mean() < lat[:15].mean()
+    assert {r["stage"] for r in rows[:30]} == {"occupancy"} and {r["stage"] for r in rows[30:]} == {"contrastive"}
+    assert (root / "a" / "loss.png").stat().st_size > 0
+    payload = read_checkpoint(root / "a" / "model.pt")
+    assert payload["train_config"]["steps"] == 100 and payload["format_version"] == 1
+    assert load_model(root / "a" / "model.pt").config == TINY.lndf
+
+
+def test_resume_continues_exactly(tiny_run):
+    root, _ = tiny_run
+    short = dataclasses.replace(TINY, steps=50)
+    train(short, root / "b", data_root=root / "data", device="cpu", progress=False)
+    with pytest.raises(RunError, match="--resume"):
+        train(TINY, root / "b", data_root=root / "data", device="cpu", progress=False)
+    train(TINY, root / "b", resume=True, data_root=root / "data", device="cpu", progress=False)
+    a = read_checkpoint(root / "a" / "model.pt")["state_dict"]
+    b = read_checkpoint(root / "b" / "model.pt")["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert len(_rows(root / "b" / "train.csv")) == 100
+
+
+def test_ndf_trains_on_occupancy(tiny_run):
+    root, _ = tiny_run
+    cfg = dataclasses.replace(TINY, model="ndf", steps=40, val_every=40, checkpoint_every=40)
+    summary = train(cfg, root / "ndf", data_root=root / "data", device="cpu", progress=False)
+    rows = _rows(root / "ndf" / "train.csv")
+    assert {r["stage"] for r in rows} == {"occupancy"}
+    assert float(rows[-1]["occ_loss"]) < float(rows[0]["occ_loss"])
+    assert load_model(root / "ndf" / "model.pt").kind == "ndf" and summary.steps_done == 40
+
+
+def test_named_configs_validate():
+    assert get_config("cpu").model == "lndf"
+    assert get_config("paper", "ndf").batch_size == 16
+    with pytest.raises(Exception, match="unknown config"):
+        get_config("gpu")
+
+
+def test_sigterm_asks_the_loop_to_stop():
+    import os
+    import signal
+
+    from lndf.training.trainer import _StopOnSignal
+
+    before = signal.getsignal(signal.SIGTERM)
+    with _StopOnSignal() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop.requested
+    assert signal.getsignal(signal.SIGTERM) == before
