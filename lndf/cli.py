@@ -14,14 +14,18 @@ import tyro
 from lndf.errors import LndfError
 from lndf.dataset.commands import DatasetCommand
 from lndf.demos.commands import DemosCommand
+from lndf.evaluation.commands import Eval
 from lndf.objects.commands import ObjectsCommand
 from lndf.training.commands import ModelCommand, TrainCommand
+from lndf.transfer.commands import Transfer
 
 Command = Union[
     Annotated[ObjectsCommand, tyro.conf.subcommand("objects", description="Procedural objects and mesh tools.")],
     Annotated[TrainCommand, tyro.conf.subcommand("train", description="Train an L-NDF or NDF network.")],
     Annotated[ModelCommand, tyro.conf.subcommand("model", description="Inspect and evaluate trained networks.")],
     Annotated[DemosCommand, tyro.conf.subcommand("demos", description="Oracle demos verified in simulation.")],
+    Annotated[Transfer, tyro.conf.subcommand("transfer", description="Transfer a task's demos to one mesh and test it.")],
+    Annotated[Eval, tyro.conf.subcommand("eval", description="Batch transfer evaluation (the paper's Table I).")],
     Annotated[DatasetCommand, tyro.conf.subcommand("dataset", description="LeRobot v3.0 datasets: export, inspect, publish.")],
 ]
 

@@ -240,8 +240,6 @@ def test_no_gl_skips_images_with_a_message(demos, tmp_path, monkeypatch, capsys)
 
 
 def test_not_a_dataset(tmp_path, demos):
-    from lndf.demos.io import save_demo
-
     with pytest.raises(NotADatasetError, match="no such folder"):
         load_demos(tmp_path / "missing")
     (tmp_path / "file.txt").write_text("x")
@@ -250,9 +248,6 @@ def test_not_a_dataset(tmp_path, demos):
     (tmp_path / "empty").mkdir()
     with pytest.raises(NotADatasetError, match="no meta/info.json"):
         load_demos(tmp_path / "empty")
-    save_demo(demos[1], tmp_path / "interim" / "demo_000")
-    with pytest.raises(NotADatasetError, match="lndf dataset export --demos"):
-        load_demos(tmp_path / "interim")
 
 
 def test_v21_dataset_says_how_to_convert(tmp_path):
@@ -339,12 +334,9 @@ def test_stale_temps_of_a_killed_write_are_cleaned_up(demos, dataset, tmp_path):
 
 
 def test_cli_export_info_and_errors(demos, tmp_path, capsys):
-    from lndf.demos.io import save_demo
-
-    for i, d in enumerate(demos[:2]):
-        save_demo(d, tmp_path / "demos" / f"demo_{i:03d}")
+    source = export_demos(demos[:2], tmp_path / "demos", repo_id=REPO, progress=False)
     out = tmp_path / "ds"
-    assert main(["dataset", "export", "--demos", str(tmp_path / "demos"), "--out", str(out), "--repo-id", REPO]) == 0
+    assert main(["dataset", "export", "--demos", str(source), "--out", str(out), "--repo-id", REPO]) == 0
     assert "wrote 2 episodes" in capsys.readouterr().out
     for a, b in zip(demos[:2], load_demos(out)):
         assert_demos_equal(a, b)
@@ -353,14 +345,15 @@ def test_cli_export_info_and_errors(demos, tmp_path, capsys):
     assert "LeRobot v3.0, 2 episodes" in text and "lndf.qpos" in text
     assert main(["dataset", "info", str(out), "--json-output"]) == 0
     assert json.loads(capsys.readouterr().out)["episodes"] == 2
-    save_demo(demos[2], tmp_path / "more" / "demo_000")
-    assert main(["dataset", "export", "--demos", str(tmp_path / "more"), "--out", str(out), "--append"]) == 0
+    more = export_demos([demos[2]], tmp_path / "more", repo_id=REPO, progress=False)
+    assert main(["dataset", "export", "--demos", str(more), "--out", str(out), "--append"]) == 0
     assert "appended 1 episodes" in capsys.readouterr().out
     assert main(["dataset", "delete", str(out), "--episodes", "0", "2", "--out", str(tmp_path / "one")]) == 0
     capsys.readouterr()
     assert [d.task for d in load_demos(tmp_path / "one")] == [demos[1].task]
-    assert main(["dataset", "info", str(tmp_path / "demos")]) == 2
-    assert "lndf dataset export --demos" in capsys.readouterr().err
+    (tmp_path / "nothing").mkdir()
+    assert main(["dataset", "info", str(tmp_path / "nothing")]) == 2
+    assert "not a LeRobot dataset" in capsys.readouterr().err
     assert main(["dataset", "export", "--demos", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
-    assert "no demo_*.json" in capsys.readouterr().err
+    assert "not a LeRobot dataset" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()

@@ -1,15 +1,12 @@
-"""Oracle grasps/placements on many objects, the Demo record's round trip, the CLI."""
+"""Oracle grasps/placements on many objects, determinism, the CLI (which writes LeRobot datasets)."""
 
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import pytest
 
 from lndf.cli import main
 from lndf.demos.generate import generate_oracle_demos, oracle_demo, oracle_grasp, oracle_placement
-from lndf.demos.io import load_demo, save_demo
 from lndf.errors import LndfError, ParameterError
 from lndf.objects.families import make_object
 from lndf.sim.poses import sample_object_pose, sample_scale
@@ -43,43 +40,41 @@ def test_oracle_succeeds_on_95_percent_of_50_objects(task_name):
         assert place_ok >= 0.95 * OBJECTS_PER_CLASS, failures
 
 
-def test_oracle_demo_round_trip_and_determinism(tmp_path):
+def test_oracle_demo_determinism(tmp_path):
     demo, why = oracle_demo("bottle_shelf", 5, np.random.default_rng(0), backend="ray")
     assert demo is not None, why
     again, _ = oracle_demo("bottle_shelf", 5, np.random.default_rng(0), backend="ray")
     assert np.array_equal(demo.trajectory.qpos, again.trajectory.qpos)
     assert np.array_equal(demo.cloud_world, again.cloud_world)
     assert demo.trajectory.success and len(demo.cloud_world) > 500
-    save_demo(demo, tmp_path / "d")
-    back = load_demo(tmp_path / "d")
-    assert back.task == "bottle_shelf" and back.object_ref == demo.object_ref
-    assert np.array_equal(back.cloud_world, demo.cloud_world)
-    assert np.array_equal(back.trajectory.T_world_obj, demo.trajectory.T_world_obj)
-    assert back.trajectory.phase == demo.trajectory.phase
-    assert np.allclose(back.T_obj_tcp_grasp, demo.T_obj_tcp_grasp)
-    assert back.place_check == demo.place_check and back.cameras[0].K.tolist() == demo.cameras[0].K.tolist()
+    assert np.allclose(demo.T_world_obj_start @ demo.T_obj_tcp_grasp, demo.T_world_tcp_grasp)
 
 
-def test_cli_writes_verified_demos_and_resumes(tmp_path, capsys):
+def test_cli_writes_verified_demos_as_a_lerobot_dataset(tmp_path, capsys):
+    from lndf.dataset import load_demos
+
     out = tmp_path / "demos"
     assert main(["demos", "oracle", "--task", "handle_grasp", "--count", "2", "--seed", "3", "--out", str(out),
                  "--backend", "ray"]) == 0
-    manifest = json.loads((out / "manifest.json").read_text())
-    assert len(manifest["demos"]) == 2
-    first = (out / "demo_000.json").read_text()
-    paths = generate_oracle_demos("handle_grasp", 2, 3, out, backend="ray", progress=False)
-    assert len(paths) == 2 and (out / "demo_000.json").read_text() == first
-    assert json.loads((out / "manifest.json").read_text())["demos"][0]["resumed"]
-    assert main(["demos", "info", str(out)]) == 0
+    demos = load_demos(out)
+    assert len(demos) == 2 and all(d.task == "handle_grasp" and d.trajectory.success for d in demos)
+    again = generate_oracle_demos("handle_grasp", 2, 3, backend="ray", progress=False)
+    assert [d.object_ref for d in again] == [d.object_ref for d in demos], "same seed, same demos"
+    assert np.array_equal(again[0].trajectory.qpos, demos[0].trajectory.qpos)
+    assert main(["demos", "list", str(out)]) == 0
     assert "handle_grasp" in capsys.readouterr().out
+    assert main(["demos", "oracle", "--task", "handle_grasp", "--count", "1", "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err
 
 
 def test_bad_demo_inputs(tmp_path):
     with pytest.raises(ParameterError, match="unknown task"):
-        generate_oracle_demos("cup_stack", 1, 0, tmp_path)
+        generate_oracle_demos("cup_stack", 1, 0)
     with pytest.raises(ParameterError, match="no 'neck' landmark"):
         obj = SimObject.from_procedural(make_object("mug", 0))
         oracle_grasp(Scene(obj), np.eye(4), "neck")
-    with pytest.raises(LndfError, match="expected"):
-        load_demo(tmp_path / "missing")
-    assert main(["demos", "oracle", "--task", "mug_rack", "--count", "0", "--out", str(tmp_path)]) == 2
+    with pytest.raises(LndfError, match="not a LeRobot dataset"):
+        from lndf.dataset import load_demos
+
+        load_demos(tmp_path)
+    assert main(["demos", "oracle", "--task", "mug_rack", "--count", "0", "--out", str(tmp_path / "x")]) == 2

@@ -12,10 +12,11 @@ import tyro
 
 @dataclass
 class Export:
-    """Convert a folder of demos (written by 'lndf demos oracle') into one LeRobot v3.0 dataset."""
+    """Re-export a demo dataset: another repo id, rendered RGB (and depth) video, or appended to
+    another dataset."""
 
     demos: Path
-    """Folder of demos (demo_*.json + demo_*.npz)."""
+    """A LeRobot dataset of lndf demos (from the studio, `lndf demos oracle` or `lndf dataset generate`)."""
     out: Path
     """Output dataset folder (must not exist unless --overwrite)."""
     repo_id: str = "local/lndf_demos"
@@ -34,14 +35,9 @@ class Export:
     """Add the demos as new episodes to the existing dataset at --out (same cameras and codec)."""
 
     def run(self) -> int:
-        from lndf.dataset import append_demos, export_demos
-        from lndf.dataset.errors import DatasetError
-        from lndf.demos.io import load_demo
+        from lndf.dataset import append_demos, export_demos, load_demos
 
-        stems = sorted(p.with_suffix("") for p in self.demos.glob("demo_*.json"))
-        if not stems:
-            raise DatasetError(f"{self.demos}: no demo_*.json files; pass a folder written by 'lndf demos oracle'")
-        demos = [load_demo(s) for s in stems]
+        demos = load_demos(self.demos)
         frames = sum(len(d.trajectory) for d in demos)
         if self.append:
             append_demos(self.out, demos)
@@ -161,7 +157,52 @@ class Attach:
         return 0
 
 
+@dataclass
+class Generate:
+    """Multiply a task's demos: transfer them to N new objects, keep the episodes whose
+    synthesised trajectory succeeds in physics, write them as one LeRobot dataset, report the yield."""
+
+    task: Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
+    """Task whose demos are transferred."""
+    test_class: Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
+    """Class of the new objects (from its test split)."""
+    count: int
+    """Successful episodes wanted."""
+    out: Path
+    """Output dataset folder."""
+    demos: Path | None = None
+    """Demos (a LeRobot dataset); default: the task's oracle demos."""
+    method: Literal["lndf", "ndf", "geom"] = "lndf"
+    """Transfer method."""
+    pose: Literal["upright", "arbitrary"] = "upright"
+    """Initial pose of the new objects."""
+    workers: int = 2
+    """Worker processes."""
+    seed: int = 0
+    """Seed for objects, poses and the optimiser."""
+    max_attempts: int | None = None
+    """Stop after this many transfers (default 4 x count)."""
+    checkpoint: Path | None = None
+    """Network checkpoint (default: the shipped one)."""
+    repo_id: str = "local/lndf_generated"
+    """Dataset id recorded in the dataset."""
+    overwrite: bool = False
+    """Replace an existing output folder."""
+
+    def run(self) -> int:
+        from lndf.dataset.generate import GenerateConfig, generate_dataset
+
+        report = generate_dataset(GenerateConfig(self.task, self.test_class, self.count, self.out, self.method,
+                                                 self.pose, self.demos, self.checkpoint, self.workers, self.seed,
+                                                 self.max_attempts, self.repo_id, self.overwrite))
+        print(f"kept {report.kept} of {report.attempts} transferred episodes (yield {report.yield_fraction:.0%}); "
+              f"outcomes: {report.reasons}")
+        print(f"dataset: {report.path}" if report.path else "no successful episode: nothing written")
+        return 0 if report.kept else 1
+
+
 DatasetCommand = Union[
+    Annotated[Generate, tyro.conf.subcommand("generate")],
     Annotated[Export, tyro.conf.subcommand("export")],
     Annotated[Info, tyro.conf.subcommand("info")],
     Annotated[Push, tyro.conf.subcommand("push")],

@@ -115,9 +115,6 @@ def read_info(folder: str | Path) -> dict:
         raise NotADatasetError(f"{folder} is a file; pass a LeRobot dataset folder (with meta/info.json)")
     info_path = folder / "meta" / "info.json"
     if not info_path.is_file():
-        if any(folder.glob("demo_*.json")):
-            raise NotADatasetError(f"{folder} holds interim lndf demos, not a LeRobot dataset; convert it with "
-                                   f"'lndf dataset export --demos {folder} --out NEW_FOLDER'")
         raise NotADatasetError(f"{folder} is not a LeRobot dataset (no meta/info.json); pass the folder that "
                                "holds meta/, data/ (and videos/)")
     try:

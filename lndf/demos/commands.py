@@ -14,12 +14,13 @@ TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
 
 @dataclass
 class Oracle:
-    """Generate verified oracle demos (landmark grasps/placements checked in simulation)."""
+    """Generate verified oracle demos (landmark grasps/placements checked in simulation) and write
+    them as a LeRobot v3.0 dataset."""
 
     task: TaskName
     """Task to demonstrate."""
     out: Path
-    """Output folder; existing demos in it are kept (the run resumes)."""
+    """Output dataset folder (must not exist unless --overwrite)."""
     count: int = 10
     """Number of demos."""
     seed: int = 0
@@ -28,35 +29,38 @@ class Oracle:
     """Initial object pose kind."""
     backend: Literal["auto", "gl", "ray"] = "auto"
     """Depth backend for the observed clouds."""
+    repo_id: str | None = None
+    """Dataset id recorded in the dataset (default local/<task>_oracle)."""
+    overwrite: bool = False
+    """Replace an existing dataset at --out (only once the new one is complete)."""
 
     def run(self) -> int:
+        from lndf.dataset import export_demos
+        from lndf.dataset.errors import DatasetError
         from lndf.demos.generate import generate_oracle_demos
 
+        if self.out.exists() and not self.overwrite:
+            raise DatasetError(f"{self.out} already exists; choose another --out or pass --overwrite")
         t0 = time.perf_counter()
-        paths = generate_oracle_demos(self.task, self.count, self.seed, self.out, pose_kind=self.pose,
-                                      backend=self.backend)
-        print(f"wrote {len(paths)} verified {self.task} demos to {self.out} in {time.perf_counter() - t0:.1f} s")
+        demos = generate_oracle_demos(self.task, self.count, self.seed, pose_kind=self.pose, backend=self.backend)
+        export_demos(demos, self.out, repo_id=self.repo_id or f"local/{self.task}_oracle", overwrite=self.overwrite)
+        print(f"wrote {len(demos)} verified {self.task} demos to {self.out} in {time.perf_counter() - t0:.1f} s")
         return 0
 
 
 @dataclass
-class Info:
-    """Summarise a folder of demos (task, object, checks, frames)."""
+class List:
+    """List the demos (episodes) of a demo dataset: task, object, scale, pose, frames, success."""
 
-    folder: tyro.conf.Positional[Path]
-    """Folder written by ``lndf demos oracle``."""
+    dataset: tyro.conf.Positional[Path]
+    """A LeRobot dataset written by lndf (studio, `lndf demos oracle`, `lndf dataset ...`)."""
 
     def run(self) -> int:
-        from lndf.demos.io import load_demo
-        from lndf.errors import LndfError
+        from lndf.dataset import load_demos
 
-        stems = sorted(p.with_suffix("") for p in self.folder.glob("demo_*.json"))
-        if not stems:
-            raise LndfError(f"{self.folder}: no demo_*.json files; pass a folder written by 'lndf demos oracle'")
-        for stem in stems:
-            d = load_demo(stem)
+        for i, d in enumerate(load_demos(self.dataset)):
             t = d.trajectory
-            print(f"{stem.name}  {d.task}  {d.object_ref.get('object_id')} x{d.object_ref.get('scale', 1.0):.3f}  "
+            print(f"episode {i:3d}  {d.task}  {d.object_ref.get('object_id')} x{d.object_ref.get('scale', 1.0):.3f}  "
                   f"{d.pose_kind}  cloud {len(d.cloud_world)} pts  {len(t)} frames @ {t.fps:.0f} fps  "
                   f"success={t.success}")
         return 0
@@ -64,5 +68,5 @@ class Info:
 
 DemosCommand = Union[
     Annotated[Oracle, tyro.conf.subcommand("oracle")],
-    Annotated[Info, tyro.conf.subcommand("info")],
+    Annotated[List, tyro.conf.subcommand("list")],
 ]

@@ -3,14 +3,10 @@ trajectories, observed by the four reference cameras."""
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
 
 import numpy as np
 
 from lndf.errors import LndfError, ParameterError
-from lndf.demos.io import demo_paths, save_demo
 from lndf.demos.oracle import grasp_candidates, placement_candidates
 from lndf.demos.record import Demo
 from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
@@ -132,47 +128,31 @@ def oracle_demo(task: Task | str, object_seed: int, rng: np.random.Generator, *,
         scene.close()
 
 
-def generate_oracle_demos(task: str, count: int, seed: int, out: str | os.PathLike, *, pose_kind: str = "upright",
-                          backend: str = "auto", max_attempts: int = 6, progress: bool = True) -> list[Path]:
-    """Write ``count`` verified demos to ``out/demo_XXX.{npz,json}`` plus ``out/manifest.json``.
-
-    Demo ``i`` draws its objects from ``np.random.default_rng([seed, i])``, so a run is
-    resumable (existing demos are kept) and the same seed gives the same demos.
-    """
+def generate_oracle_demos(task: str, count: int, seed: int, *, pose_kind: str = "upright", backend: str = "auto",
+                          max_attempts: int = 6, progress: bool = True) -> list[Demo]:
+    """``count`` verified demos of ``task`` (in memory; ``lndf demos oracle`` writes them as a
+    LeRobot dataset). Demo ``i`` draws its objects from ``np.random.default_rng([seed, i])``,
+    so the same seed gives the same demos. Each demo's ``info["failed_attempts"]`` lists the
+    objects tried before it."""
     task_spec = get_task(task)
     if count < 1:
         raise ParameterError(f"count must be >= 1, got {count}")
     if seed < 0:
         raise ParameterError(f"seed must be >= 0, got {seed}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
-    paths, entries = [], []
-    bar = tqdm(range(count), desc=f"oracle demos {task}", unit="demo", disable=not progress)
-    for i in bar:
-        stem = out / f"demo_{i:03d}"
-        npz_path, json_path = demo_paths(stem)
-        if json_path.exists() and npz_path.exists():
-            meta = json.loads(json_path.read_text())
-            entries.append({"stem": stem.name, "object": meta["object"], "resumed": True})
-            paths.append(json_path)
-            continue
+    demos = []
+    for i in tqdm(range(count), desc=f"oracle demos {task}", unit="demo", disable=not progress):
         rng = np.random.default_rng([seed, i])
         failures = []
         for _ in range(max_attempts):
             object_seed = int(rng.integers(0, TRAIN_SEED_LIMIT))
             demo, why = oracle_demo(task_spec, object_seed, rng, pose_kind=pose_kind, backend=backend)
             if demo is not None:
-                save_demo(demo, stem)
-                entries.append({"stem": stem.name, "object": demo.object_ref, "failed_attempts": failures})
-                paths.append(json_path)
+                demo.info["failed_attempts"] = failures
+                demos.append(demo)
                 break
             failures.append({"object_seed": object_seed, "why": why})
         else:
             raise LndfError(f"demo {i}: no verified demo in {max_attempts} objects: {failures}")
-    manifest = {"task": task, "count": count, "seed": seed, "pose_kind": pose_kind, "demos": entries}
-    tmp = out / "manifest.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1))
-    os.replace(tmp, out / "manifest.json")
-    return paths
+    return demos

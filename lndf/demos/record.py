@@ -1,7 +1,7 @@
 """The ``Demo`` record: everything a demo needs, independent of how it is stored.
 
-A writer (the interim npz+json format in ``lndf.demos.io``; a LeRobot writer later) turns it
-into files; transfer reads ``cloud_world``, ``T_world_obj_start``, ``T_world_tcp_grasp``,
+On disk it is an episode of a LeRobot v3.0 dataset (``lndf.dataset.export_demos`` /
+``load_demos``, which round-trip it exactly); transfer reads ``cloud_world``, ``T_world_obj_start``, ``T_world_tcp_grasp``,
 ``T_world_obj_place`` and ``T_world_fixture``.
 """
 

@@ -1,0 +1,158 @@
+"""Data multiplication from a handful of authored demos (MimicGen-style): transfer a task's
+demos to new objects, synthesise each episode's full trajectory in physics, keep only those that
+succeed, and write them as one LeRobot dataset.
+
+Each attempt is a pure function of (task, test class, pose kind, seed, attempt index) and the
+encoded demos, so attempts run in worker processes and the same seed gives the same dataset.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lndf.errors import ParameterError
+
+__all__ = ["GenerateConfig", "GenerateReport", "generate_dataset", "attempt_episode"]
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    task: str
+    test_class: str
+    count: int
+    out: Path
+    method: str = "lndf"
+    pose: str = "upright"
+    demos: Path | None = None
+    checkpoint: Path | None = None
+    workers: int = 2
+    seed: int = 0
+    max_attempts: int | None = None
+    """Give up after this many transfers (default: 4 x count)."""
+    repo_id: str = "local/lndf_generated"
+    overwrite: bool = False
+
+
+@dataclass
+class GenerateReport:
+    path: Path | None
+    kept: int
+    attempts: int
+    reasons: dict[str, int]
+
+    @property
+    def yield_fraction(self) -> float:
+        return self.kept / self.attempts if self.attempts else 0.0
+
+
+def attempt_episode(task_name: str, test_class: str, pose: str, seed: int, index: int, transferer):
+    """One transfer attempt: (Demo, "ok") if the synthesised episode succeeds, else (None, why)."""
+    from lndf.demos.record import Demo
+    from lndf.evaluation.trial import TrialSpec, sample_world
+    from lndf.sim.scene import T_WORLD_RACK, T_WORLD_SHELF
+    from lndf.sim.trajectory import simulate_trajectory
+    from lndf.tasks import get_task
+
+    task = get_task(task_name)
+    world = sample_world(TrialSpec(task_name, transferer.method, pose, index, seed, test_class))
+    try:
+        if len(world.cloud_world) < 50:
+            return None, "no_cloud"
+        grasp = transferer.grasp(world.cloud_world, seed=world.method_seed)
+        T_grasp, T_place_obj, T_place_tcp = grasp.T_world_tcp, None, None
+        if task.has_place:
+            place = transferer.place(world.cloud_world, seed=world.method_seed + 1)
+            T_place_obj = place.T_world_motion @ world.pose.T_world_obj
+            T_place_tcp = place.T_world_motion @ T_grasp
+        traj = simulate_trajectory(world.scene, world.pose.T_world_obj, T_grasp, T_place_tcp,
+                                   object_held=world.pose.held, T_world_obj_place=T_place_obj)
+        if not traj.success:
+            return None, traj.reason
+        fixture = {"rack": T_WORLD_RACK, "shelf": T_WORLD_SHELF}.get(task.fixture)
+        demo = Demo(task=task_name, object_ref=world.object_ref, pose_kind=pose,
+                    T_world_obj_start=world.pose.T_world_obj, cloud_world=world.cloud_world, cameras=world.cameras,
+                    T_world_tcp_grasp=T_grasp, T_world_obj_place=T_place_obj, T_world_fixture=fixture,
+                    grasp_check={}, place_check=None, trajectory=traj,
+                    info={"source": "transfer", "method": transferer.method, "grasp_energy": grasp.energy,
+                          "attempt": index, "seed": seed})
+        return demo, "ok"
+    finally:
+        world.scene.close()
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int) -> None:
+    from lndf.evaluation.runner import make_transferer
+
+    _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed)
+
+
+def _attempt(args):
+    task, test_class, pose, seed, index = args
+    from lndf.errors import LndfError
+
+    try:
+        return index, *attempt_episode(task, test_class, pose, seed, index, _WORKER["transferer"])
+    except LndfError as exc:
+        return index, None, f"error: {exc}"
+
+
+def generate_dataset(cfg: GenerateConfig, progress: bool = True) -> GenerateReport:
+    """Transfer until ``cfg.count`` successful episodes (or ``max_attempts``), then write them."""
+    from collections import Counter
+
+    from tqdm import tqdm
+
+    from lndf.dataset import export_demos
+    from lndf.evaluation.runner import EvalConfig, load_task_demos
+
+    if cfg.count < 1:
+        raise ParameterError(f"count must be >= 1, got {cfg.count}")
+    EvalConfig(cfg.task, cfg.method, cfg.pose, cfg.count, cfg.out, cfg.test_class, None, cfg.demos,
+               cfg.checkpoint, cfg.workers, cfg.seed).validate()
+    if Path(cfg.out).exists() and not cfg.overwrite:
+        raise ParameterError(f"{cfg.out} exists; choose another --out or pass --overwrite")
+    max_attempts = cfg.max_attempts or 4 * cfg.count
+    load_task_demos(cfg.task, cfg.demos)  # generate default demos once, before the workers start
+    init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
+            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed)
+    kept: dict[int, Any] = {}
+    reasons: Counter = Counter()
+    attempts = 0
+    bar = tqdm(total=cfg.count, desc=f"generate {cfg.task}/{cfg.test_class}", unit="episode", disable=not progress)
+    jobs = ((cfg.task, cfg.test_class, cfg.pose, cfg.seed, i) for i in range(max_attempts))
+
+    def consume(results) -> None:
+        nonlocal attempts
+        for index, demo, why in results:
+            attempts += 1
+            reasons[why] += 1
+            if demo is not None and len(kept) < cfg.count:
+                kept[index] = demo
+                bar.update(1)
+            bar.set_postfix(yield_=f"{len(kept)}/{attempts}")
+            if len(kept) >= cfg.count:
+                return
+
+    if cfg.workers <= 1:
+        _init(*init)
+        consume(_attempt(j) for j in jobs)
+    else:
+        with ProcessPoolExecutor(max_workers=cfg.workers, initializer=_init, initargs=init) as pool:
+            # Bounded batches so that work stops soon after enough episodes are kept.
+            batch = max(cfg.workers * 2, 4)
+            pending = list(jobs)
+            while pending and len(kept) < cfg.count:
+                chunk, pending = pending[:batch], pending[batch:]
+                consume(pool.map(_attempt, chunk))
+    bar.close()
+    demos = [kept[i] for i in sorted(kept)]
+    path = None
+    if demos:
+        path = export_demos(demos, cfg.out, repo_id=cfg.repo_id, overwrite=cfg.overwrite, progress=progress)
+    return GenerateReport(path, len(demos), attempts, dict(reasons))

@@ -1,0 +1,75 @@
+"""``lndf eval``: batch transfer evaluation, one column or the whole of Table I."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
+MethodName = Literal["lndf", "ndf", "geom"]
+PoseName = Literal["upright", "arbitrary"]
+ClassName = Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
+
+
+@dataclass
+class Eval:
+    """Transfer a task's demos to unseen objects and check the results in physics.
+
+    One column: --task T --method M (--test-class C | --objects DIR) --pose P.
+    The paper's whole Table I: --suite table1 [--methods ...] [--poses ...]."""
+
+    out: Path
+    """Output folder (trials.jsonl, summary.json, table.md, bars.png); rerunning resumes."""
+    task: TaskName | None = None
+    """Task whose demos are transferred."""
+    method: MethodName = "lndf"
+    """Transfer method."""
+    test_class: ClassName | None = None
+    """Test objects from this class's test split."""
+    objects: Path | None = None
+    """Or: a folder of your own meshes (normalised on load like the shipped sets)."""
+    pose: PoseName = "upright"
+    """Initial pose of the test objects."""
+    trials: int = 50
+    """Trials per column."""
+    workers: int = 2
+    """Worker processes."""
+    seed: int = 0
+    """Seed for objects, poses, scales and the optimiser; every method sees the same trials."""
+    demos: Path | None = None
+    """Demos (a LeRobot dataset); default: the task's 10 oracle demos."""
+    checkpoint: Path | None = None
+    """Network checkpoint; default: the shipped one for the method."""
+    suite: Literal["table1"] | None = None
+    """Run every column of the paper's Table I."""
+    methods: tuple[MethodName, ...] = ("lndf", "ndf", "geom")
+    """With --suite: methods to run."""
+    poses: tuple[PoseName, ...] = ("upright", "arbitrary")
+    """With --suite: pose kinds to run."""
+
+    def run(self) -> int:
+        from lndf.errors import ParameterError
+        from lndf.evaluation.paper import COLUMNS, render_table
+        from lndf.evaluation.runner import EvalConfig, evaluate
+
+        if self.suite is None:
+            if self.task is None:
+                raise ParameterError("give --task (or --suite table1)")
+            summary = evaluate(EvalConfig(self.task, self.method, self.pose, self.trials, self.out, self.test_class,
+                                          self.objects, self.demos, self.checkpoint, self.workers, self.seed))
+            print(json.dumps(summary))
+            return 0
+        summaries = []
+        for pose in self.poses:
+            for method in self.methods:
+                for task, cls, label in COLUMNS:
+                    out = self.out / pose / method / f"{task}__{cls}"
+                    summaries.append(evaluate(EvalConfig(task, method, pose, self.trials, out, cls, None, self.demos,
+                                                         self.checkpoint, self.workers, self.seed)))
+        table = render_table(summaries, poses=self.poses, methods=self.methods)
+        (self.out / "table1.md").write_text(table + "\n")
+        (self.out / "table1.json").write_text(json.dumps(summaries, indent=1))
+        print(table)
+        return 0

@@ -1,0 +1,245 @@
+"""Batch transfer evaluation: trials in worker processes, resumable JSONL, summary, Table I.
+
+    out/trials.jsonl   one record per trial (appended as trials finish; a rerun skips them)
+    out/summary.json   trials and grasp / place / overall success fractions, failure reasons
+    out/table.md       the paper's Table I layout with its numbers beside ours
+    out/bars.png       grasp / place / overall bars, ours against the paper's
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from lndf.errors import LndfError, ParameterError
+from lndf.evaluation.paper import paper_value, render_table
+from lndf.evaluation.trial import TrialSpec, run_trial
+
+__all__ = ["EvalConfig", "evaluate", "load_task_demos", "make_transferer", "summarise", "write_report"]
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    task: str
+    method: str
+    pose: str
+    trials: int
+    out: Path
+    test_class: str | None = None
+    objects_dir: Path | None = None
+    demos: Path | None = None
+    checkpoint: Path | None = None
+    workers: int = 2
+    seed: int = 0
+
+    def validate(self) -> None:
+        from lndf.objects.families import CATEGORIES
+        from lndf.sim.poses import POSE_KINDS
+        from lndf.tasks import get_task
+        from lndf.transfer.transfer import METHODS
+
+        get_task(self.task)
+        if self.method not in METHODS:
+            raise ParameterError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if self.pose not in POSE_KINDS:
+            raise ParameterError(f"unknown pose {self.pose!r}; choose one of {', '.join(POSE_KINDS)}")
+        if (self.test_class is None) == (self.objects_dir is None):
+            raise ParameterError("give exactly one of --test-class or --objects")
+        if self.test_class is not None and self.test_class not in CATEGORIES:
+            raise ParameterError(f"unknown test class {self.test_class!r}; choose one of {', '.join(CATEGORIES)}")
+        if self.objects_dir is not None:
+            from lndf.evaluation.trial import _mesh_files
+
+            if not Path(self.objects_dir).is_dir() or not _mesh_files(str(self.objects_dir)):
+                raise ParameterError(f"{self.objects_dir}: no mesh files (obj/stl/ply/glb/off) in this folder")
+        if self.trials < 1 or self.workers < 1:
+            raise ParameterError("trials and workers must be >= 1")
+        if self.checkpoint is not None and not Path(self.checkpoint).is_file():
+            raise ParameterError(f"{self.checkpoint}: no such checkpoint file")
+
+
+def _default_demo_dir(task: str) -> Path:
+    root = os.environ.get("LNDF_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "lndf")
+    return Path(root) / "demos" / f"{task}-oracle-seed0-n10"
+
+
+def load_task_demos(task: str, demos: Path | None = None) -> list:
+    """Demos from a LeRobot dataset; by default the task's 10 oracle demos, generated once
+    (deterministically, seed 0) into the cache as a dataset."""
+    from lndf.dataset import export_demos, load_demos
+
+    if demos is not None:
+        return load_demos(demos)
+    folder = _default_demo_dir(task)
+    if not (folder / "meta" / "info.json").is_file():
+        from lndf.demos.generate import generate_oracle_demos
+
+        print(f"generating the default oracle demos for {task} into {folder} (once)")
+        export_demos(generate_oracle_demos(task, 10, 0), folder, repo_id=f"local/{task}_oracle", overwrite=True)
+    return load_demos(folder)
+
+
+def make_transferer(task: str, method: str, demos: str | Path | None = None, checkpoint: str | Path | None = None,
+                    seed: int = 0):
+    """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
+    unless given), single-threaded torch (one per worker process)."""
+    import torch
+
+    from lndf.transfer.transfer import Transferer
+
+    torch.set_num_threads(1)
+    model = None
+    if method in ("lndf", "ndf"):
+        from lndf.model import load_model
+
+        model = load_model(checkpoint, kind=method)
+    return Transferer(task, load_task_demos(task, None if demos is None else Path(demos)), method, model, seed=seed)
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int) -> None:
+    _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed)
+
+
+def _worker_trial(spec: TrialSpec) -> dict:
+    try:
+        return run_trial(spec, _WORKER["transferer"])
+    except LndfError as exc:
+        return {"trial": spec.trial, "error": str(exc), "grasp": {"success": False, "reason": "error"}, "overall": False}
+
+
+def _read_records(path: Path) -> dict[int, dict]:
+    records = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            if line.strip():
+                try:
+                    r = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut short by an interruption is redone
+                records[int(r["trial"])] = r
+    return records
+
+
+def summarise(cfg: EvalConfig, records: list[dict]) -> dict:
+    from lndf.tasks import get_task
+
+    task = get_task(cfg.task)
+    n = len(records)
+    frac = lambda xs: round(sum(xs) / len(xs), 4) if xs else None  # noqa: E731
+    grasp = [bool(r["grasp"]["success"]) for r in records]
+    summary: dict[str, Any] = {
+        "task": cfg.task, "method": cfg.method, "pose": cfg.pose, "seed": cfg.seed,
+        "test_class": cfg.test_class, "objects_dir": None if cfg.objects_dir is None else str(cfg.objects_dir),
+        "trials": n, "grasp": frac(grasp), "overall": frac([bool(r.get("overall")) for r in records]),
+        "grasp_reasons": dict(Counter(r["grasp"]["reason"] for r in records)),
+    }
+    if task.has_place:
+        place = [bool(r.get("place", {}).get("success")) for r in records]
+        summary["place"] = frac(place)
+        summary["place_lax"] = frac([bool(r.get("place", {}).get("success_lax")) for r in records])
+        summary["place_reasons"] = dict(Counter(r.get("place", {}).get("reason", "none") for r in records))
+    times = [r["seconds"] for r in records if "seconds" in r]
+    summary["median_trial_s"] = round(statistics.median(times), 3) if times else None
+    if cfg.test_class is not None:
+        summary["paper"] = {m: paper_value(cfg.pose, cfg.method, k, cfg.task, cfg.test_class)
+                            for m, k in (("grasp", "G"), ("place", "P"), ("overall", "O"))}
+    return summary
+
+
+def _bar_chart(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [m for m in ("grasp", "place", "overall") if summary.get(m) is not None]
+    ours = [summary[m] for m in metrics]
+    paper = [(summary.get("paper") or {}).get(m) for m in metrics]
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    x = range(len(metrics))
+    ax.bar([i - 0.2 for i in x], ours, width=0.4, label="ours")
+    ax.bar([i + 0.2 for i in x], [p if p is not None else 0 for p in paper], width=0.4, label="paper", alpha=0.6)
+    ax.set_xticks(list(x), metrics)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("success rate")
+    ax.set_title(f"{summary['task']} / {summary['method']} / {summary.get('test_class') or 'objects'} / "
+                 f"{summary['pose']} (n={summary['trials']})", fontsize=8)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_report(cfg: EvalConfig, records: list[dict]) -> dict:
+    summary = summarise(cfg, records)
+    out = Path(cfg.out)
+    _atomic_write(out / "summary.json", json.dumps(summary, indent=1))
+    if cfg.test_class is not None:
+        _atomic_write(out / "table.md", render_table([summary], poses=(cfg.pose,), methods=(cfg.method,)))
+    _bar_chart(summary, out / "bars.png")
+    return summary
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
+    """Run (or resume) the evaluation described by ``cfg``; returns the summary."""
+    from tqdm import tqdm
+
+    cfg.validate()
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config_path = out / "config.json"
+    cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in ("out", "workers", "trials")}
+    if config_path.exists() and json.loads(config_path.read_text()) != cfg_json:
+        raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
+    _atomic_write(config_path, json.dumps(cfg_json, indent=1))
+    log_path = out / "trials.jsonl"
+    done = _read_records(log_path)
+    todo = [TrialSpec(cfg.task, cfg.method, cfg.pose, i, cfg.seed, cfg.test_class,
+                      None if cfg.objects_dir is None else str(cfg.objects_dir))
+            for i in range(cfg.trials) if i not in done]
+    init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
+            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed)
+    if todo:
+        # Prepare the demos once in this process, so workers do not race to generate them.
+        load_task_demos(cfg.task, cfg.demos)
+        bar = tqdm(total=cfg.trials, initial=len(done), desc=f"{cfg.task}/{cfg.method}/{cfg.test_class or 'objects'}/{cfg.pose}",
+                   unit="trial", disable=not progress)
+        if log_path.exists() and log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
+            with open(log_path, "a") as log:
+                log.write("\n")  # end a line cut short by an interruption, so the next record starts clean
+        with open(log_path, "a") as log:
+            if cfg.workers == 1:
+                _init_worker(*init)
+                results = (_worker_trial(s) for s in todo)
+                for record in results:
+                    log.write(json.dumps(record) + "\n")
+                    log.flush()
+                    done[record["trial"]] = record
+                    bar.update(1)
+            else:
+                with ProcessPoolExecutor(max_workers=cfg.workers, initializer=_init_worker, initargs=init) as pool:
+                    futures = [pool.submit(_worker_trial, s) for s in todo]
+                    for fut in as_completed(futures):
+                        record = fut.result()
+                        log.write(json.dumps(record) + "\n")
+                        log.flush()
+                        done[record["trial"]] = record
+                        bar.update(1)
+        bar.close()
+    records = [done[i] for i in sorted(done) if i < cfg.trials]
+    return write_report(cfg, records)

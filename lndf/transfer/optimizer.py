@@ -1,0 +1,252 @@
+"""Descriptor-energy pose optimisation (spec §3): find where a query-point set must sit on a new
+object so that the descriptors there match the demos'.
+
+All ``M`` initialisations are optimised together in one tensor. Two ways to evaluate the field:
+
+- ``field="network"``: the network at every step (what the reference does; ~150 ms a step here).
+- ``field="cached"`` (default): the descriptor field of the observed cloud is a fixed function of
+  position, so it is sampled once on a grid around the cloud and trilinearly interpolated during
+  the optimisation; the best few candidates are then refined on the true network. The grid pass
+  is one batched forward (no gradients), each step afterwards is a 32-channel grid sample.
+
+Pose parameterisation: for initialisation j, ``X_j = Exp(w_j) R0_j (q - c_q) + p_j`` with ``q``
+the query points in their frame, ``c_q`` their centroid (rotating about the set's own centre
+conditions the problem better than rotating about the cloud mean), ``R0_j`` uniform random,
+``w_j`` (axis-angle) starting at 0, and ``p_j`` starting at the cloud mean plus (for L-NDF) a
+uniform offset inside the cloud's bounding box.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from lndf.errors import ParameterError
+from lndf.geometry import make_T, random_rotation
+
+__all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_query_pose"]
+
+
+@dataclass(frozen=True)
+class PoseOptimizerConfig:
+    """Settings of the pose optimiser (defaults: L-NDF's, spec §3.3-3.4)."""
+
+    n_init: int = 20
+    """Random initialisations optimised in parallel."""
+    iterations: int = 500
+    """Adam steps (an early stop ends sooner once every initialisation has converged)."""
+    lr: float = 0.01
+    """Adam learning rate on axis-angle (rad) and translation (m)."""
+    energy: Literal["l1", "cos"] = "l1"
+    """Descriptor mismatch: mean absolute difference, or negative cosine similarity."""
+    random_translation: bool = True
+    """Start translations uniformly in the cloud's bounding box (L-NDF) or at its mean (NDF)."""
+    cloud_points: int = 1500
+    """Observed-cloud points fed to the encoder."""
+    field: Literal["cached", "network"] = "cached"
+    """Evaluate descriptors from a precomputed grid (fast) or the network at every step."""
+    cache_resolution: int = 56
+    """Grid vertices per side for the cached field."""
+    cache_margin_m: float = 0.06
+    """How far the cached grid extends beyond the cloud and the reach of the query set."""
+    refine_top_k: int = 3
+    """With the cached field: candidates refined on the true network."""
+    refine_iterations: int = 40
+    """With the cached field: network steps for each refined candidate."""
+    tolerance: float = 1e-5
+    """Early stop when no initialisation's energy moved by more than this over 25 steps."""
+    seed: int = 0
+
+    def validate(self) -> "PoseOptimizerConfig":
+        if self.n_init < 1 or self.iterations < 1:
+            raise ParameterError("n_init and iterations must be >= 1")
+        if self.energy not in ("l1", "cos"):
+            raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
+        if self.field not in ("cached", "network"):
+            raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
+        if not 8 <= self.cache_resolution <= 160:
+            raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
+        return self
+
+
+@dataclass
+class PoseResult:
+    """``T_world_query`` maps the query frame into the world for the best initialisation;
+    ``candidates`` (M, 4, 4) and ``energies`` (M,) are all initialisations, best first."""
+
+    T_world_query: np.ndarray
+    energy: float
+    candidates: np.ndarray
+    energies: np.ndarray
+    iterations: int
+    seconds: float
+
+
+def _device(model: torch.nn.Module) -> torch.device:
+    return next(model.parameters()).device
+
+
+def _subsample(cloud: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    idx = rng.choice(len(cloud), size=n, replace=len(cloud) < n)
+    return cloud[idx]
+
+
+def _check_cloud(cloud_world: np.ndarray, name: str) -> np.ndarray:
+    cloud = np.asarray(cloud_world, dtype=np.float64)
+    if cloud.ndim != 2 or cloud.shape[1] != 3 or len(cloud) < 20:
+        raise ParameterError(f"{name} must be an (N, 3) point cloud with N >= 20, got shape {cloud.shape}")
+    if not np.all(np.isfinite(cloud)):
+        raise ParameterError(f"{name} contains NaN or infinite points")
+    return cloud
+
+
+@torch.no_grad()
+def target_descriptors(model, clouds_world: Sequence[np.ndarray], query_points_world: Sequence[np.ndarray],
+                       cloud_points: int = 2000, seed: int = 0) -> np.ndarray:
+    """Mean over demos of the descriptors at each demo's posed query points (spec §3.1)."""
+    if len(clouds_world) == 0 or len(clouds_world) != len(query_points_world):
+        raise ParameterError("need one query-point set per demo cloud, and at least one demo")
+    rng = np.random.default_rng(seed)
+    device = _device(model)
+    out = []
+    for cloud, queries in zip(clouds_world, query_points_world):
+        cloud = _subsample(_check_cloud(cloud, "demo cloud"), cloud_points, rng)
+        latent = model.encode(torch.as_tensor(cloud, dtype=torch.float32, device=device)[None])
+        q = torch.as_tensor(np.asarray(queries), dtype=torch.float32, device=device)[None]
+        out.append(model.query(latent, q).descriptors[0].cpu().numpy())
+    return np.mean(out, axis=0)
+
+
+def _so3_exp(w: torch.Tensor) -> torch.Tensor:
+    """Rodrigues: axis-angle (M, 3) -> rotation matrices (M, 3, 3), smooth at 0."""
+    theta2 = (w * w).sum(-1, keepdim=True)
+    theta = torch.sqrt(theta2 + 1e-12)
+    small = theta2 < 1e-8
+    a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
+    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / (theta2 + 1e-12))
+    zero = torch.zeros_like(w[:, 0])
+    K = torch.stack([zero, -w[:, 2], w[:, 1], w[:, 2], zero, -w[:, 0], -w[:, 1], w[:, 0], zero], -1).view(-1, 3, 3)
+    eye = torch.eye(3, dtype=w.dtype, device=w.device).expand_as(K)
+    return eye + a[..., None] * K + b[..., None] * (K @ K)
+
+
+class _CachedField:
+    """Descriptors of one encoded cloud on a regular grid, trilinearly interpolated."""
+
+    def __init__(self, model, latent, lo: np.ndarray, hi: np.ndarray, resolution: int):
+        device = latent.centre_m.device
+        self.lo = torch.as_tensor(lo, dtype=torch.float32, device=device)
+        self.hi = torch.as_tensor(hi, dtype=torch.float32, device=device)
+        axes = [torch.linspace(float(lo[k]), float(hi[k]), resolution, device=device) for k in range(3)]
+        zz, yy, xx = torch.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+        grid = torch.stack([xx, yy, zz], -1).view(1, -1, 3)
+        with torch.no_grad():
+            chunks = [model.query(latent, g).descriptors for g in torch.split(grid, 65536, dim=1)]
+        desc = torch.cat(chunks, dim=1)[0]  # (R^3, D) in z, y, x order
+        self.volume = desc.T.reshape(1, desc.shape[1], resolution, resolution, resolution).contiguous()
+
+    def __call__(self, points: torch.Tensor) -> torch.Tensor:
+        u = 2 * (points - self.lo) / (self.hi - self.lo) - 1
+        sampled = F.grid_sample(self.volume, u.view(1, 1, 1, -1, 3), mode="bilinear", padding_mode="border",
+                                align_corners=True)
+        return F.normalize(sampled.view(self.volume.shape[1], -1).T, dim=-1).view(*points.shape[:-1], -1)
+
+
+def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
+    if kind == "l1":
+        return (desc - target).abs().mean(dim=(-1, -2))
+    return -F.cosine_similarity(desc, target.expand_as(desc), dim=-1).mean(-1)
+
+
+def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance):
+    w = w.clone().requires_grad_(True)
+    p = p.clone().requires_grad_(True)
+    opt = torch.optim.Adam([w, p], lr=lr)
+    history = []
+    steps = 0
+    for steps in range(1, iterations + 1):
+        R = _so3_exp(w) @ R0
+        X = q_centred @ R.transpose(1, 2) + p[:, None, :]
+        energy = _energies(field_fn(X), target, kind)
+        opt.zero_grad(set_to_none=True)
+        energy.sum().backward()
+        opt.step()
+        history.append(energy.detach())
+        if len(history) > 25:
+            if (history[-1] - history[-26]).abs().max() < tolerance:
+                break
+            history.pop(0)
+    with torch.no_grad():
+        R = _so3_exp(w) @ R0
+        X = q_centred @ R.transpose(1, 2) + p[:, None, :]
+        energy = _energies(field_fn(X), target, kind)
+    return w.detach(), p.detach(), R.detach(), energy, steps
+
+
+def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
+                        config: PoseOptimizerConfig | None = None) -> PoseResult:
+    """Pose of the query frame on ``cloud_world`` that best matches ``target`` descriptors."""
+    cfg = (config or PoseOptimizerConfig()).validate()
+    t0 = time.perf_counter()
+    cloud = _check_cloud(cloud_world, "cloud_world")
+    query_points = np.asarray(query_points, dtype=np.float64)
+    target_np = np.asarray(target, dtype=np.float64)
+    if target_np.shape[0] != len(query_points):
+        raise ParameterError(f"target has {target_np.shape[0]} descriptors for {len(query_points)} query points")
+    rng = np.random.default_rng(cfg.seed)
+    device = _device(model)
+    f32 = dict(dtype=torch.float32, device=device)
+
+    cloud_in = _subsample(cloud, cfg.cloud_points, rng)
+    with torch.no_grad():
+        latent = model.encode(torch.as_tensor(cloud_in, **f32)[None])
+    centre = cloud.mean(axis=0)
+    c_q = query_points.mean(axis=0)
+    q_centred = torch.as_tensor(query_points - c_q, **f32)
+    target_t = torch.as_tensor(target_np, **f32)
+
+    R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(cfg.n_init)]), **f32)
+    offsets = np.zeros((cfg.n_init, 3))
+    if cfg.random_translation:
+        offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(cfg.n_init, 3))
+    p0 = torch.as_tensor(centre + offsets, **f32)
+    w0 = torch.zeros((cfg.n_init, 3), **f32)
+
+    def network_field(X: torch.Tensor) -> torch.Tensor:
+        return model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
+
+    if cfg.field == "network":
+        w, p, R, energy, steps = _run(network_field, q_centred, R0, w0, p0, target_t, cfg.energy,
+                                      cfg.iterations, cfg.lr, cfg.tolerance)
+    else:
+        reach = float(np.linalg.norm(query_points - c_q, axis=1).max())
+        lo = cloud.min(axis=0) - reach - cfg.cache_margin_m
+        hi = cloud.max(axis=0) + reach + cfg.cache_margin_m
+        cached = _CachedField(model, latent, lo, hi, cfg.cache_resolution)
+        w, p, R, energy, steps = _run(cached, q_centred, R0, w0, p0, target_t, cfg.energy,
+                                      cfg.iterations, cfg.lr, cfg.tolerance)
+        k = min(cfg.refine_top_k, cfg.n_init)
+        if k > 0 and cfg.refine_iterations > 0:
+            top = torch.argsort(energy)[:k]
+            w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred, R0[top], w[top], p[top], target_t, cfg.energy,
+                                         cfg.refine_iterations, cfg.lr * 0.5, cfg.tolerance)
+            # Unrefined candidates rank after the refined ones (their energy is only approximate).
+            rest = torch.argsort(energy)[k:]
+            R = torch.cat([R_r, R[rest]])
+            p = torch.cat([p_r, p[rest]])
+            energy = torch.cat([e_r, energy[rest] + (e_r.max() - energy[rest].min()).clamp_min(0) + 1e-6])
+
+    order = torch.argsort(energy).cpu().numpy()
+    R_np = R.cpu().numpy().astype(np.float64)
+    p_np = p.cpu().numpy().astype(np.float64)
+    candidates = np.stack([make_T(R_np[i], p_np[i] - R_np[i] @ c_q) for i in order])
+    for T in candidates:  # re-orthonormalise float32 rotations
+        u, _, vt = np.linalg.svd(T[:3, :3])
+        T[:3, :3] = u @ vt
+    energies = energy.cpu().numpy().astype(np.float64)[order]
+    return PoseResult(candidates[0], float(energies[0]), candidates, energies, int(steps), time.perf_counter() - t0)

@@ -1,0 +1,143 @@
+"""Transfer a task's demos to a new object: the grasp (a ``T_world_tcp``) and the placement (the
+motion that carries the object from where it is observed to the fixture).
+
+Methods: ``lndf`` and ``ndf`` (descriptor-energy optimisation with their networks and their
+optimiser settings, spec §3 and §4.3) and ``geom`` (registration, spec §5).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Literal, Sequence
+
+import numpy as np
+
+from lndf.errors import ParameterError
+from lndf.geometry import invert_T, transform_points
+from lndf.tasks import get_task
+from lndf.transfer.geom import GeomConfig, geom_transfer
+from lndf.transfer.optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
+from lndf.transfer.query_points import QuerySet, grasp_query_set, place_query_set
+
+__all__ = ["Method", "METHODS", "TASK_ENERGY", "Prediction", "Transferer", "optimizer_config_for"]
+
+Method = Literal["lndf", "ndf", "geom"]
+METHODS = ("lndf", "ndf", "geom")
+
+TASK_ENERGY = {
+    "mug_rack": {"grasp": "cos", "place": "cos"},
+    "bottle_shelf": {"grasp": "cos", "place": "cos"},
+    "bowl_shelf": {"grasp": "l1", "place": "l1"},
+    "handle_grasp": {"grasp": "l1"},
+}
+"""Energy per task and pose kind, as the reference configs set it (spec §3.2, §9.6)."""
+
+
+def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> PoseOptimizerConfig:
+    """L-NDF: 20 initialisations with random translation and the task's energy; NDF: 10 without
+    random translation, L1 (spec §4.3)."""
+    if method == "lndf":
+        cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind])
+    elif method == "ndf":
+        cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network")
+    else:
+        raise ParameterError(f"no descriptor optimiser for method {method!r}")
+    return replace(cfg, **overrides)
+
+
+@dataclass
+class Prediction:
+    """A transferred pose. ``T_world_query`` is the query frame's pose on the observed object;
+    for a grasp it is ``T_world_tcp``; for a placement ``T_world_motion`` moves the object (and
+    anything rigidly holding it) from where it was observed to the fixture."""
+
+    kind: str
+    T_world_query: np.ndarray
+    energy: float
+    candidates: np.ndarray
+    energies: np.ndarray
+    seconds: float
+    T_world_motion: np.ndarray | None = None
+
+    @property
+    def T_world_tcp(self) -> np.ndarray:
+        if self.kind != "grasp":
+            raise AttributeError("only grasp predictions have T_world_tcp")
+        return self.T_world_query
+
+
+class Transferer:
+    """Encodes a task's demos once; then ``grasp(cloud)`` and ``place(cloud)`` on new objects.
+
+    Each demo provides ``cloud_world`` (observed at the start, object at ``T_world_obj_start``),
+    ``T_world_tcp_grasp`` and, for placing tasks, ``T_world_obj_place``."""
+
+    def __init__(self, task: str, demos: Sequence, method: Method = "lndf", model=None, *,
+                 n_query: int = 1000, seed: int = 0, optimizer_overrides: dict | None = None,
+                 geom_config: GeomConfig | None = None):
+        spec = get_task(task)
+        if method not in METHODS:
+            raise ParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+        if len(demos) == 0:
+            raise ParameterError(f"no demos for task {task!r}")
+        wrong = sorted({d.task for d in demos if d.task != task})
+        if wrong:
+            raise ParameterError(f"the demos are for task(s) {', '.join(wrong)}, not {task!r}; pass demos of {task}")
+        self.task, self.method, self.seed = task, method, seed
+        self.overrides = optimizer_overrides or {}
+        self.geom_config = geom_config or GeomConfig(seed=seed)
+        self.sets: dict[str, QuerySet] = {"grasp": grasp_query_set(task, n_query, seed)}
+        if spec.has_place:
+            missing = [i for i, d in enumerate(demos) if d.T_world_obj_place is None]
+            if missing:
+                raise ParameterError(f"demos {missing} of task {task!r} have no placement")
+            self.sets["place"] = place_query_set(task, n_query, seed)
+        self.demo_clouds: dict[str, list[np.ndarray]] = {"grasp": [], "place": []}
+        self.demo_queries: dict[str, list[np.ndarray]] = {"grasp": [], "place": []}
+        self.demo_tcp_poses = [np.asarray(d.T_world_tcp_grasp, dtype=np.float64) for d in demos]
+        for d in demos:
+            self.demo_clouds["grasp"].append(np.asarray(d.cloud_world))
+            self.demo_queries["grasp"].append(transform_points(d.T_world_tcp_grasp, self.sets["grasp"].points))
+            if spec.has_place:
+                motion = d.T_world_obj_place @ invert_T(d.T_world_obj_start)
+                self.demo_clouds["place"].append(transform_points(motion, d.cloud_world))
+                self.demo_queries["place"].append(self.sets["place"].points_world)
+        self.model = None
+        self.targets: dict[str, np.ndarray] = {}
+        if method in ("lndf", "ndf"):
+            if model is None:
+                from lndf.model import load_model
+
+                model = load_model(kind=method)
+            self.model = model.eval()
+            for kind in self.sets:
+                self.targets[kind] = target_descriptors(self.model, self.demo_clouds[kind], self.demo_queries[kind], seed=seed)
+
+    def _predict(self, kind: str, cloud_world: np.ndarray, seed: int) -> Prediction:
+        qs = self.sets[kind]
+        if self.method == "geom":
+            t0 = time.perf_counter()
+            # Demo clouds in the query frame: the TCP frame (grasp) or the fixture frame (place).
+            frames = ([invert_T(T) for T in self.demo_tcp_poses] if kind == "grasp"
+                      else [invert_T(qs.T_world_frame)] * len(self.demo_clouds[kind]))
+            demo_in_query = [transform_points(T, c) for T, c in zip(frames, self.demo_clouds[kind])]
+            T_world_query, res = geom_transfer(cloud_world, demo_in_query, replace(self.geom_config, seed=seed))
+            cands = np.stack([T_world_query])
+            pred = Prediction(kind, T_world_query, -res.fitness, cands, np.array([-res.fitness]), time.perf_counter() - t0)
+        else:
+            cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
+            res = optimise_query_pose(self.model, cloud_world, qs.points, self.targets[kind], cfg)
+            pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds)
+        if kind == "place":
+            # The found query frame must coincide with the real fixture frame.
+            pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
+        return pred
+
+    def grasp(self, cloud_world: np.ndarray, seed: int | None = None) -> Prediction:
+        return self._predict("grasp", cloud_world, self.seed if seed is None else seed)
+
+    def place(self, cloud_world: np.ndarray, seed: int | None = None) -> Prediction:
+        if "place" not in self.sets:
+            raise ParameterError(f"task {self.task!r} has no placement")
+        return self._predict("place", cloud_world, self.seed if seed is None else seed)

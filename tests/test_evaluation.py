@@ -1,0 +1,107 @@
+"""Batch evaluation: resumable trials with real physics, the Table I layout, bad inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import lndf.evaluation.runner as runner
+from lndf.errors import LndfError, ParameterError
+from lndf.evaluation.paper import COLUMNS, render_table
+from lndf.evaluation.runner import EvalConfig, evaluate
+
+
+@pytest.fixture(scope="module")
+def bottle_demos(tmp_path_factory):
+    from lndf.dataset import export_demos
+    from lndf.demos.generate import generate_oracle_demos
+
+    folder = tmp_path_factory.mktemp("bottle_demos") / "dataset"
+    export_demos(generate_oracle_demos("bottle_shelf", 3, 0, progress=False), folder, repo_id="local/bottles",
+                 progress=False)
+    return folder
+
+
+@pytest.fixture()
+def cheap_geom(monkeypatch):
+    """The Geom baseline with fewer RANSAC iterations, so a trial takes seconds."""
+    from lndf.transfer.geom import GeomConfig
+    from lndf.transfer.transfer import Transferer
+
+    def init(task, method, demos, checkpoint, seed):
+        runner._WORKER["transferer"] = Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
+                                                  geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed))
+
+    monkeypatch.setattr(runner, "_init_worker", init)
+
+
+def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom, monkeypatch):
+    calls = []
+    real = runner.run_trial
+    monkeypatch.setattr(runner, "run_trial", lambda spec, t: calls.append(spec.trial) or real(spec, t))
+    cfg = dict(task="bottle_shelf", method="geom", pose="upright", out=tmp_path / "ev", test_class="bottle",
+               demos=bottle_demos, workers=1, seed=3)
+    first = evaluate(EvalConfig(trials=2, **cfg), progress=False)
+    assert first["trials"] == 2 and calls == [0, 1]
+    with open(tmp_path / "ev" / "trials.jsonl", "a") as f:
+        f.write('{"trial": 2, "task": "bottle_sh')  # a line cut short by an interruption
+    second = evaluate(EvalConfig(trials=3, **cfg), progress=False)
+    assert calls == [0, 1, 2], "only the missing trial ran"
+    assert second["trials"] == 3
+    for key in ("grasp", "place", "overall"):
+        assert 0.0 <= second[key] <= 1.0
+    records = [json.loads(line) for line in (tmp_path / "ev" / "trials.jsonl").read_text().splitlines()[-1:]]
+    assert records[0]["object"]["category"] == "bottle" and "reason" in records[0]["grasp"]
+    table = (tmp_path / "ev" / "table.md").read_text()
+    assert "Bottle→Bottle" in table and "(0.675)" in table, "paper's Geom grasp number beside ours"
+    assert (tmp_path / "ev" / "bars.png").stat().st_size > 1000
+    with pytest.raises(ParameterError, match="other settings"):
+        evaluate(EvalConfig(trials=3, **{**cfg, "seed": 4}), progress=False)
+
+
+def test_table_renders_the_papers_layout():
+    summary = {"pose": "upright", "method": "lndf", "task": "mug_rack", "test_class": "mug",
+               "grasp": 0.9, "place": 0.8, "overall": 0.7}
+    table = render_table([summary])
+    lines = table.splitlines()
+    header = next(line for line in lines if line.startswith("| method"))
+    assert [c.strip() for c in header.split("|")[3:-1]] == [label for _, _, label in COLUMNS]
+    rows = [line for line in lines if line.startswith("| L-NDF")]
+    assert len(rows) == 6, "G/P/O for two pose kinds"
+    assert "0.900 (1.000)" in rows[0] and "0.700 (0.995)" in rows[2]
+    assert rows[1].split("|")[-2].strip() == "–", "handle grasp has no place step"
+
+
+def test_bad_inputs(tmp_path, bottle_demos):
+    with pytest.raises(ParameterError, match="checkpoint"):
+        EvalConfig("bottle_shelf", "lndf", "upright", 2, tmp_path, "bottle", checkpoint=tmp_path / "missing.pt").validate()
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ParameterError, match="no mesh files"):
+        EvalConfig("bottle_shelf", "geom", "upright", 2, tmp_path, objects_dir=tmp_path / "empty").validate()
+    with pytest.raises(ParameterError, match="exactly one"):
+        EvalConfig("bottle_shelf", "geom", "upright", 2, tmp_path).validate()
+    from lndf.transfer.transfer import Transferer
+
+    with pytest.raises(ParameterError, match="bottle_shelf"):
+        Transferer("mug_rack", runner.load_task_demos("bottle_shelf", bottle_demos), "geom")
+    with pytest.raises(LndfError, match="not a LeRobot dataset"):
+        runner.load_task_demos("bottle_shelf", tmp_path / "empty")
+
+
+def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_demos, cheap_geom, monkeypatch):
+    import lndf.dataset.generate as gen
+    from lndf.dataset import load_demos
+
+    monkeypatch.setattr(gen, "_init", lambda *args: runner._init_worker(*args) or
+                        gen._WORKER.update(transferer=runner._WORKER["transferer"]))
+    report = gen.generate_dataset(gen.GenerateConfig("bottle_shelf", "bottle", 2, tmp_path / "gen", method="geom",
+                                                     demos=bottle_demos, workers=1, seed=5, max_attempts=6),
+                                  progress=False)
+    assert report.attempts <= 6 and sum(report.reasons.values()) == report.attempts
+    assert report.kept >= 1, report.reasons
+    demos = load_demos(tmp_path / "gen")
+    assert len(demos) == report.kept
+    assert all(d.trajectory.success and d.info["source"] == "transfer" for d in demos)
+    assert all(d.object_ref["category"] == "bottle" and d.object_ref["seed"] >= 1_000_000 for d in demos)

@@ -1,0 +1,120 @@
+"""Descriptor-energy pose optimisation and the Geom baseline recover known rigid transforms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from lndf.errors import ParameterError
+from lndf.geometry import invert_T, make_T, random_rotation, rotation_angle_deg, transform_points
+from lndf.model import NDFConfig, NDFNet
+from lndf.objects.families import make_object
+from lndf.transfer.geom import geom_transfer
+from lndf.transfer.optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose
+from lndf.transfer.query_points import grasp_query_set, place_query_set
+
+
+@pytest.fixture(scope="module")
+def mug_cloud():
+    obj = make_object("mug", 1_000_001)
+    return obj, np.asarray(obj.mesh.sample(1500, seed=3))
+
+
+def test_so3_exp_matches_scipy():
+    from scipy.spatial.transform import Rotation
+
+    w = torch.tensor([[0.0, 0.0, 0.0], [1e-5, 0, 0], [0.3, -1.2, 2.0]], dtype=torch.float64)
+    R = _so3_exp(w).numpy()
+    for i in range(3):
+        assert np.allclose(R[i], Rotation.from_rotvec(w[i].numpy()).as_matrix(), atol=1e-7)
+
+
+class KeypointField(torch.nn.Module):
+    """A test double with the descriptor-network interface and an exactly SE(3)-equivariant,
+    sharply discriminative field: descriptor k of x is exp(-|x - p_k|^2 / s^2) for 24 keypoints
+    p_k picked from the cloud by farthest-point sampling, started at the point farthest from the
+    centroid (so a rigidly moved, reordered copy of the cloud yields the same keypoints). It
+    isolates the optimiser from the quality of a trained network."""
+
+    def __init__(self, keypoints: int = 24, sigma_m: float = 0.04):
+        super().__init__()
+        self.k, self.sigma = keypoints, sigma_m
+        self.dummy = torch.nn.Parameter(torch.zeros(1))
+
+    def encode(self, cloud):
+        from lndf.model import Latent
+
+        P = cloud[0]
+        chosen = [int((P - P.mean(0)).norm(dim=-1).argmax())]
+        d = (P - P[chosen[0]]).norm(dim=-1)
+        for _ in range(self.k - 1):
+            chosen.append(int(d.argmax()))
+            d = torch.minimum(d, (P - P[chosen[-1]]).norm(dim=-1))
+        return Latent(cloud.mean(1), P[chosen][None])
+
+    def query(self, latent, points):
+        from lndf.model import FieldOutput
+
+        d2 = ((points.reshape(points.shape[0], -1, 1, 3) - latent.features[:, None]) ** 2).sum(-1)
+        desc = torch.nn.functional.normalize(torch.exp(-d2 / self.sigma**2) + 1e-6, dim=-1)
+        return FieldOutput(torch.zeros(points.shape[:-1]), desc.view(*points.shape[:-1], self.k))
+
+
+@pytest.mark.parametrize("field", ["cached", "network"])
+def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field):
+    obj, cloud = mug_cloud
+    model = KeypointField()
+    queries = grasp_query_set("mug_rack", 300, seed=0).points
+    top = obj.landmarks["height_m"]
+    T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], top])
+    from lndf.transfer.optimizer import target_descriptors
+
+    target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
+    T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
+    cfg = PoseOptimizerConfig(n_init=12, iterations=200, lr=0.02, field=field, energy="cos", cloud_points=len(cloud), seed=0,
+                              refine_iterations=60)
+    result = optimise_query_pose(model, transform_points(T_move, cloud), queries, target, cfg)
+    expected = T_move @ T_demo_tcp
+    assert np.linalg.norm(result.T_world_query[:3, 3] - expected[:3, 3]) < 0.005
+    assert rotation_angle_deg(result.T_world_query[:3, :3], expected[:3, :3]) < 5.0
+    assert np.all(np.diff(result.energies) >= 0), "candidates ranked by energy"
+    assert result.candidates.shape == (12, 4, 4)
+
+
+def test_geom_recovers_a_known_transform(mug_cloud):
+    _, cloud = mug_cloud
+    T = make_T(random_rotation(np.random.default_rng(4)), [0.1, -0.2, 0.3])
+    decoy = np.asarray(make_object("bowl", 1_000_002).mesh.sample(1500, seed=5))
+    T_world_query, res = geom_transfer(transform_points(T, cloud), [decoy, cloud])
+    assert res.demo_index == 1, "best-fitting demo wins"
+    assert np.linalg.norm(T_world_query[:3, 3] - T[:3, 3]) < 0.005
+    assert rotation_angle_deg(T_world_query[:3, :3], T[:3, :3]) < 5.0
+
+
+def test_query_sets():
+    grasp = grasp_query_set("bottle_shelf", 1000, seed=2)
+    assert grasp.points.shape == (1000, 3)
+    assert grasp.points[:, 2].min() >= -0.04 and grasp.points[:, 2].max() <= 0.01
+    assert np.allclose(grasp_query_set("bottle_shelf", 1000, seed=2).points, grasp.points)
+    rack = place_query_set("mug_rack", 500)
+    local = transform_points(invert_T(rack.T_world_frame), rack.points_world)
+    assert np.hypot(local[:, 0], local[:, 1]).max() <= 0.05 + 1e-9
+    shelf = place_query_set("bowl_shelf", 500)
+    assert shelf.points_world[:, 2].min() >= 0.1 - 1e-9, "shelf cylinder stands on the plate"
+    with pytest.raises(ParameterError):
+        place_query_set("handle_grasp")
+    with pytest.raises(ParameterError):
+        grasp_query_set("mug_rack", 3)
+
+
+def test_bad_inputs(mug_cloud):
+    _, cloud = mug_cloud
+    model = NDFNet(NDFConfig(latent_dim=8, hidden_dim=8, decoder_hidden=8, n_blocks=1)).eval()
+    q = grasp_query_set("mug_rack", 50).points
+    with pytest.raises(ParameterError, match="cloud"):
+        optimise_query_pose(model, cloud[:5], q, np.zeros((50, 8)))
+    with pytest.raises(ParameterError, match="descriptors"):
+        optimise_query_pose(model, cloud, q, np.zeros((49, 8)))
+    with pytest.raises(ParameterError, match="energy"):
+        PoseOptimizerConfig(energy="l2").validate()
