@@ -18,8 +18,10 @@ from lndf.evaluation.commands import Eval
 from lndf.objects.commands import ObjectsCommand
 from lndf.training.commands import ModelCommand, TrainCommand
 from lndf.transfer.commands import Transfer
+from studio.commands import StudioCommand  # the CLI is the composition root: the only lndf module that sees studio
 
 Command = Union[
+    Annotated[StudioCommand, tyro.conf.subcommand("studio", description="The demo-authoring web studio (the main job).")],
     Annotated[ObjectsCommand, tyro.conf.subcommand("objects", description="Procedural objects and mesh tools.")],
     Annotated[TrainCommand, tyro.conf.subcommand("train", description="Train an L-NDF or NDF network.")],
     Annotated[ModelCommand, tyro.conf.subcommand("model", description="Inspect and evaluate trained networks.")],

@@ -1,0 +1,658 @@
+"""The studio: author pick-and-place demos in the browser by placing a gripper, not by
+teleoperating one.
+
+Layout of the page: the MuJoCo scene (table, the task's fixture, the object, the gripper) and a
+side panel with Object, Gripper, Grasp, Placement, Demos, Export and Transfer sections. Every
+action is a method of :class:`Studio` (the GUI callbacks only call them), so tests drive the
+same code without a browser. One lock guards the simulation state: viser runs callbacks in a
+thread pool and MuJoCo's ``MjData`` is not thread-safe.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import viser
+
+from lndf.errors import LndfError, ParameterError
+from lndf.geometry import check_rigid, invert_T, make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
+from lndf.tasks import TASK_NAMES, get_task
+from studio._scene_view import MujocoSceneView
+from studio._session import ObjectChoice, Session, SessionError
+
+log = logging.getLogger("lndf.studio")
+
+DEMO_TARGET = (5, 10)
+COLLISION_RGB = (230, 40, 40)
+COLLISION_TOL_M = 0.001
+CAMERA_PRESETS = {
+    "front": ((0.0, -0.75, 0.45), (0.0, 0.0, 0.08)),
+    "top": ((0.0, -0.05, 1.0), (0.0, 0.0, 0.0)),
+}
+
+
+@dataclass(frozen=True)
+class StudioConfig:
+    """Where the studio listens and what it works on."""
+
+    host: str = "127.0.0.1"
+    """Interface to bind. Anything other than 127.0.0.1 exposes the studio to the network."""
+    port: int = 8080
+    """TCP port of the web page."""
+    task: str = "mug_rack"
+    """Task the demos are for (mug_rack, bowl_shelf, bottle_shelf, handle_grasp)."""
+    session: Path = Path("lndf-studio-session")
+    """Session folder: demos, uploads and exports are kept here and restored on restart."""
+
+
+def _T_from_gizmo(position, wxyz) -> np.ndarray:
+    q = np.asarray(wxyz, dtype=np.float64)
+    return make_T(matrix_from_quat_wxyz(q / np.linalg.norm(q)), np.asarray(position, dtype=np.float64))
+
+
+class Studio:
+    """A running studio: session, simulation scene, and (optionally) a viser server with GUI."""
+
+    def __init__(self, config: StudioConfig, server: viser.ViserServer | None = None):
+        if config.task not in TASK_NAMES:
+            raise ParameterError(f"unknown task {config.task!r}; choose one of {', '.join(TASK_NAMES)}")
+        self.config = config
+        self.session = Session(config.session, config.task)
+        self.task = get_task(self.session.state.task)
+        self.lock = threading.RLock()
+        self.server = server
+        self.scene = None
+        self.view: MujocoSceneView | None = None
+        self.T_world_obj = np.eye(4)
+        self.last_grasp = None
+        self.last_place = None
+        self.status = "ready"
+        self._playback_token = 0
+        self._gui: dict[str, Any] = {}
+        if server is not None:
+            self._build_gui()
+        self.load_object(self.session.state.object, keep_gripper=True)
+
+    # ------------------------------------------------------------------------------------
+    # Object
+
+    def load_object(self, choice: ObjectChoice, keep_gripper: bool = False) -> str:
+        """Build the scene around ``choice`` (procedural or a mesh file in the session)."""
+        from lndf.objects.families import make_object
+        from lndf.objects.handles import HandleSpec, attach_handle
+        from lndf.objects.io import ImportOptions, import_mesh, require_watertight
+        from lndf.sim.scene import SceneConfig, SimObject, Scene
+
+        if not 0.5 <= choice.scale <= 2.0:
+            raise ParameterError(f"scale must be 0.5-2, got {choice.scale}")
+        if choice.kind == "procedural":
+            obj = make_object(choice.category, int(choice.seed))
+            if choice.handle is None:
+                sim_obj = SimObject.from_procedural(obj, choice.scale)
+            else:
+                mesh, _ = attach_handle(obj.mesh, HandleSpec(**choice.handle))
+                mesh.apply_scale(choice.scale)
+                sim_obj = SimObject.from_mesh(mesh, f"{obj.object_id}-h")
+            name = obj.object_id
+        else:
+            path = self.session.resolve(choice.mesh_file or "")
+            mesh, _ = import_mesh(path, ImportOptions())
+            require_watertight(mesh, str(path))
+            if choice.handle is not None:
+                mesh, _ = attach_handle(mesh, HandleSpec(**choice.handle))
+            mesh.apply_scale(choice.scale)
+            name = path.stem
+            sim_obj = SimObject.from_mesh(mesh, name)
+        scene = Scene(sim_obj, SceneConfig(fixture=self.task.fixture))
+        with self.lock:
+            if self.scene is not None:
+                self.scene.close()
+            self.scene = scene
+            self.T_world_obj = make_T(np.eye(3), [0.0, 0.0, -float(sim_obj.mesh.bounds[0, 2])])
+            self.session.state.object = choice
+            state = self.session.state
+            if not keep_gripper or state.T_world_tcp is None:
+                state.T_world_tcp = self._default_tcp().tolist()
+            if not keep_gripper or state.T_world_obj_place is None:
+                state.T_world_obj_place = self._default_placement().tolist()
+            self.last_grasp = self.last_place = None
+            self.session.save()
+            self._apply_gripper()
+            if self.server is not None:
+                self._rebuild_view()
+        return f"loaded {name}"
+
+    def new_object(self, category: str, seed: int, scale: float = 1.0) -> str:
+        return self.load_object(ObjectChoice("procedural", category, int(seed), float(scale)))
+
+    def load_mesh(self, path: str, scale: float = 1.0) -> str:
+        """Load a mesh file that lies inside the session folder."""
+        rel = self.session.relative(self.session.resolve(path))
+        return self.load_object(ObjectChoice("mesh", "", 0, float(scale), mesh_file=rel))
+
+    def upload_mesh(self, name: str, content: bytes, scale: float = 1.0) -> str:
+        stored = self.session.store_upload(name, content)
+        return self.load_mesh(str(stored), scale)
+
+    def attach_handle(self, **handle_fields) -> str:
+        from lndf.objects.handles import HandleSpec
+
+        HandleSpec(**handle_fields).validate()
+        choice = ObjectChoice(**asdict(self.session.state.object))
+        choice.handle = handle_fields
+        return self.load_object(choice)
+
+    # ------------------------------------------------------------------------------------
+    # Gripper
+
+    def _default_tcp(self) -> np.ndarray:
+        top = float(self.scene.obj.mesh.bounds[1, 2]) + float(self.T_world_obj[2, 3])
+        return make_T(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, top + 0.08])
+
+    def _default_placement(self) -> np.ndarray:
+        from lndf.sim.scene import SHELF_PLATE_CENTRE_SHELF, T_WORLD_RACK, T_WORLD_SHELF
+
+        if self.task.fixture == "shelf":
+            centre = T_WORLD_SHELF[:3, :3] @ SHELF_PLATE_CENTRE_SHELF + T_WORLD_SHELF[:3, 3]
+            return make_T(np.eye(3), centre + [0, 0, 0.005])
+        if self.task.fixture == "rack":
+            return make_T(np.eye(3), T_WORLD_RACK[:3, 3] + [0.0, -0.15, 0.12])
+        return self.T_world_obj.copy()
+
+    @property
+    def T_world_tcp(self) -> np.ndarray:
+        return np.asarray(self.session.state.T_world_tcp, dtype=np.float64)
+
+    def set_tcp(self, T_world_tcp: np.ndarray) -> float:
+        """Move the gripper; returns the penetration depth (m) with object, fixture or table."""
+        T = check_rigid(T_world_tcp, "T_world_tcp")
+        with self.lock:
+            self.session.state.T_world_tcp = T.tolist()
+            self.last_grasp = None
+            depth = self._apply_gripper()
+            self.session.save()
+        return depth
+
+    def set_opening(self, opening_m: float) -> float:
+        from lndf.sim.gripper import MAX_OPENING_M
+
+        if not 0.0 <= opening_m <= MAX_OPENING_M:
+            raise ParameterError(f"opening must be 0-{MAX_OPENING_M} m, got {opening_m}")
+        with self.lock:
+            self.session.state.opening_m = float(opening_m)
+            depth = self._apply_gripper()
+            self.session.save()
+        return depth
+
+    def _apply_gripper(self) -> float:
+        import mujoco
+
+        from lndf.sim.checks import start_penetration
+
+        s = self.scene
+        self._playback_token += 1
+        s.reset(self.T_world_obj, self.T_world_tcp, opening_m=self.session.state.opening_m)
+        mujoco.mj_forward(s.model, s.data)
+        depth = start_penetration(s, ("pad", "gripper"), ("object", "fixture", "table"))
+        if self.view is not None:
+            self.view.update(s.data)
+            self.view.tint_bodies(self._gripper_bodies(), COLLISION_RGB if depth > COLLISION_TOL_M else None)
+        self.penetration_m = depth
+        return depth
+
+    def _gripper_bodies(self) -> list[int]:
+        m = self.scene.model
+        hand = self.scene.hand_body
+        return [b for b in range(m.nbody) if b == hand or m.body_parentid[b] == hand]
+
+    def slide_to_contact(self, max_travel_m: float = 0.15, step_m: float = 0.001) -> float:
+        """Slide along the approach axis (+z of the TCP) until just before contact; from a
+        penetrating start, back out instead. Returns the distance moved (m, signed)."""
+        with self.lock:
+            T = self.T_world_tcp.copy()
+            z = T[:3, 2]
+            direction = -1.0 if self._apply_gripper() > COLLISION_TOL_M else 1.0
+            moved = 0.0
+            while abs(moved) < max_travel_m:
+                trial = T.copy()
+                trial[:3, 3] += (moved + direction * step_m) * z
+                self.session.state.T_world_tcp = trial.tolist()
+                hit = self._apply_gripper() > COLLISION_TOL_M
+                if direction > 0 and hit:
+                    break
+                moved += direction * step_m
+                if direction < 0 and not hit:
+                    break
+            final = T.copy()
+            final[:3, 3] += moved * z
+            self.set_tcp(final)
+            return moved
+
+    def align_to_surface(self, ray_origin, ray_direction) -> bool:
+        """Point the approach axis into the object's surface where the ray hits it, with the
+        TCP on the surface, keeping the closing axis as close as possible to its current
+        direction. Returns False if the ray misses the object."""
+        with self.lock:
+            mesh = self.scene.obj.mesh.copy()
+            mesh.apply_transform(self.T_world_obj)
+            locations, _, faces = mesh.ray.intersects_location([ray_origin], [ray_direction], multiple_hits=False)
+            if len(locations) == 0:
+                return False
+            normal = mesh.face_normals[faces[0]]
+            z = -normal / np.linalg.norm(normal)
+            y = self.T_world_tcp[:3, 1] - np.dot(self.T_world_tcp[:3, 1], z) * z
+            if np.linalg.norm(y) < 1e-6:
+                y = np.cross(z, [1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.cross(z, [0.0, 1.0, 0.0])
+            y /= np.linalg.norm(y)
+            self.set_tcp(make_T(np.column_stack([np.cross(y, z), y, z]), locations[0]))
+            return True
+
+    def snap_roll(self) -> None:
+        """Rotate about the approach axis so the fingers close across the object's wall: the
+        closing axis points radially from the object's axis (or across the axis if the
+        gripper is on it)."""
+        with self.lock:
+            T = self.T_world_tcp.copy()
+            z = T[:3, 2]
+            axis_point, axis_dir = self.T_world_obj[:3, 3], self.T_world_obj[:3, 2]
+            rel = T[:3, 3] - axis_point
+            radial = rel - np.dot(rel, axis_dir) * axis_dir
+            y = radial - np.dot(radial, z) * z
+            if np.linalg.norm(y) < 1e-4:
+                y = np.cross(axis_dir, z)
+            if np.linalg.norm(y) < 1e-6:
+                return
+            y /= np.linalg.norm(y)
+            if np.dot(y, T[:3, 1]) < 0:
+                y = -y
+            T[:3, :3] = np.column_stack([np.cross(y, z), y, z])
+            self.set_tcp(T)
+
+    # ------------------------------------------------------------------------------------
+    # Checks and recording
+
+    def test_grasp(self):
+        """Run the physics grasp check at the current gripper pose."""
+        from lndf.sim.checks import grasp_check
+
+        with self.lock:
+            result = grasp_check(self.scene, self.T_world_obj, self.T_world_tcp)
+            self.last_grasp = result
+            frames = self._grasp_motion() if self.view is not None else None
+            self._apply_gripper()
+            if frames is not None:
+                self._play(frames)
+        return result
+
+    def _grasp_motion(self) -> np.ndarray:
+        """States of the simulated approach, close and lift, for the playback."""
+        from lndf.sim.trajectory import simulate_trajectory
+
+        return simulate_trajectory(self.scene, self.T_world_obj, self.T_world_tcp).qpos
+
+    def _play(self, qpos_frames: np.ndarray, fps: float = 30.0, duration_s: float = 4.0) -> None:
+        """Animate recorded states in the browser from a background thread, on a private copy
+        of the model's data (the live scene stays free); a newer playback or any gripper move
+        stops it."""
+        import mujoco
+
+        if self.view is None or len(qpos_frames) == 0:
+            return
+        self._playback_token += 1
+        token = self._playback_token
+        model, view = self.scene.model, self.view
+        data = mujoco.MjData(model)
+        frames = np.asarray(qpos_frames)[:: max(1, int(np.ceil(len(qpos_frames) / (fps * duration_s))))]
+
+        def run() -> None:
+            for q in frames:
+                if token != self._playback_token or view is not self.view:
+                    return
+                data.qpos[:] = q
+                mujoco.mj_kinematics(model, data)
+                view.update(data)
+                time.sleep(1.0 / fps)
+            if token == self._playback_token and view is self.view:
+                with self.lock:
+                    view.update(self.scene.data)
+
+        threading.Thread(target=run, name="studio-playback", daemon=True).start()
+
+    def set_placement(self, T_world_obj_place: np.ndarray) -> None:
+        T = check_rigid(T_world_obj_place, "T_world_obj_place")
+        with self.lock:
+            self.session.state.T_world_obj_place = T.tolist()
+            self.last_place = None
+            self.session.save()
+
+    @property
+    def T_world_obj_place(self) -> np.ndarray:
+        return np.asarray(self.session.state.T_world_obj_place, dtype=np.float64)
+
+    def test_place(self):
+        from lndf.sim.checks import place_check
+
+        if not self.task.has_place:
+            raise ParameterError(f"task {self.task.name} has no placement")
+        with self.lock:
+            result = place_check(self.scene, self.T_world_obj_place)
+            self.last_place = result
+            self._apply_gripper()
+        return result
+
+    def record(self):
+        """Synthesise the full trajectory from the current grasp (and placement), observe the
+        object with the four cameras, and store the demo in the session."""
+        from lndf.demos.record import Demo
+        from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+        from lndf.sim.scene import T_WORLD_RACK, T_WORLD_SHELF
+        from lndf.sim.trajectory import simulate_trajectory
+
+        with self.lock:
+            G = self.T_world_tcp
+            P = self.T_world_obj_place if self.task.has_place else None
+            tcp_place = None if P is None else P @ invert_T(self.T_world_obj) @ G
+            traj = simulate_trajectory(self.scene, self.T_world_obj, G, tcp_place, T_world_obj_place=P)
+            if not traj.success:
+                self._apply_gripper()
+                raise ParameterError(f"not recorded: the simulated demo failed ({traj.reason}); "
+                                     "adjust the grasp or the placement and Test them first")
+            cameras = reference_cameras(DEFAULT_FOCUS_WORLD)
+            self.scene.reset(self.T_world_obj)
+            cloud = self.scene.object_cloud(cameras)
+            choice = self.session.state.object
+            obj = self.scene.obj
+            ref = ({"kind": "procedural", "category": choice.category, "seed": choice.seed, "scale": choice.scale,
+                    "object_id": obj.name} if choice.kind == "procedural" and choice.handle is None
+                   else {"kind": "mesh", "object_id": obj.name, "scale": choice.scale, "mesh_file": choice.mesh_file,
+                         "handle": choice.handle, "category": choice.category or None, "seed": choice.seed})
+            fixture = {"rack": T_WORLD_RACK, "shelf": T_WORLD_SHELF}.get(self.task.fixture)
+            demo = Demo(task=self.task.name, object_ref=ref, pose_kind="upright", T_world_obj_start=self.T_world_obj,
+                        cloud_world=cloud, cameras=cameras, T_world_tcp_grasp=G, T_world_obj_place=P,
+                        T_world_fixture=fixture, grasp_check=self.last_grasp.to_dict() if self.last_grasp else {},
+                        place_check=self.last_place.to_dict() if self.last_place else None, trajectory=traj,
+                        info={"source": "studio"})
+            entry = self.session.add_demo(demo)
+            self._apply_gripper()
+        self._refresh_demo_list()
+        return entry
+
+    def delete_demo(self, demo_id: str) -> None:
+        self.session.delete_demo(demo_id)
+        self._refresh_demo_list()
+
+    def undo(self) -> str | None:
+        what = self.session.undo()
+        self._refresh_demo_list()
+        return what
+
+    def replay(self, demo_id: str) -> None:
+        demo = self.session.load_demo(demo_id)
+        with self.lock:
+            self._play(demo.trajectory.qpos, duration_s=8.0)
+
+    def export(self, name: str = "dataset", repo_id: str = "local/lndf-demos") -> Path:
+        """Write the session's demos as a LeRobot dataset into ``export/<name>``."""
+        from lndf.dataset import export_demos
+
+        demos = self.session.load_demos()
+        if not demos:
+            raise SessionError("no demos to export yet: record some first")
+        out = self.session.resolve(Path("export") / name)
+        out.parent.mkdir(exist_ok=True)
+        return Path(export_demos(demos, out, repo_id=repo_id, overwrite=True))
+
+    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf") -> dict:
+        """Load a new object, transfer the session's demos to it, put the gripper and the
+        placement where the transfer says, and test both in simulation."""
+        from lndf.transfer.transfer import Transferer
+
+        demos = self.session.load_demos()
+        if not demos:
+            raise SessionError("record at least one demo before previewing a transfer")
+        self.new_object(category, seed, scale)
+        with self.lock:
+            from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+
+            self.scene.reset(self.T_world_obj)
+            cloud = self.scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
+            transferer = Transferer(self.task.name, demos, method=method)
+            grasp = transferer.grasp(cloud)
+            out = {"grasp_energy": grasp.energy, "seconds": grasp.seconds}
+            self.set_tcp(grasp.T_world_tcp)
+            out["grasp"] = self.test_grasp()
+            if self.task.has_place:
+                place = transferer.place(cloud)
+                self.set_placement(place.T_world_motion @ self.T_world_obj)
+                out["place"] = self.test_place()
+                out["place_energy"], out["seconds"] = place.energy, out["seconds"] + place.seconds
+            self._sync_gizmos()
+        return out
+
+    def push(self, repo_id: str, name: str = "dataset", private: bool = False) -> str:
+        """Publish the exported dataset ``export/<name>`` to the Hugging Face Hub. The token
+        comes from the environment (``HF_TOKEN``) or a saved ``huggingface-cli login``; it is
+        never shown or logged."""
+        from lndf.dataset import push_dataset
+
+        folder = self.session.resolve(Path("export") / name)
+        if not (folder / "meta" / "info.json").is_file():
+            raise SessionError(f"no exported dataset {name!r} yet: press Export first")
+        return push_dataset(folder, repo_id, private=private)
+
+    # ------------------------------------------------------------------------------------
+    # GUI (thin: every callback calls one of the methods above)
+
+    def _report(self, fn, *args, **kwargs):
+        """Run an action from a GUI callback; show its outcome or its error in the status line."""
+        try:
+            out = fn(*args, **kwargs)
+        except LndfError as exc:
+            self._set_status(f"**Error:** {exc}")
+            return None
+        except Exception as exc:  # keep the server alive; the traceback goes to the log
+            log.exception("studio action failed")
+            self._set_status(f"**Internal error:** {type(exc).__name__}: {exc}")
+            return None
+        return out
+
+    def _set_status(self, text: str) -> None:
+        self.status = text
+        if "status" in self._gui:
+            self._gui["status"].content = text
+
+    def _rebuild_view(self) -> None:
+        if self.view is not None:
+            self.view.remove()
+        self.view = MujocoSceneView(self.server, self.scene.model, groups=(0, 1, 2))
+        if "place_gizmo" in self._gui:
+            # A translucent copy of the object rides on the placement gizmo: where it will be put.
+            mesh = self.scene.obj.mesh
+            self._gui["place_ghost"] = self.server.scene.add_mesh_simple(
+                "/gizmo/place/ghost", vertices=mesh.vertices.astype(np.float32), faces=mesh.faces.astype(np.uint32),
+                color=(90, 160, 230), opacity=0.45)
+        self._apply_gripper()
+        self._sync_gizmos()
+
+    def _sync_gizmos(self) -> None:
+        g = self._gui
+        if "tcp_gizmo" in g:
+            T = self.T_world_tcp
+            g["tcp_gizmo"].position, g["tcp_gizmo"].wxyz = T[:3, 3], quat_wxyz_from_matrix(T[:3, :3])
+        if "place_gizmo" in g:
+            T = self.T_world_obj_place
+            g["place_gizmo"].position, g["place_gizmo"].wxyz = T[:3, 3], quat_wxyz_from_matrix(T[:3, :3])
+        if "width" in g and abs(g["width"].value - self.session.state.opening_m) > 1e-9:
+            g["width"].value = self.session.state.opening_m
+
+    def _refresh_demo_list(self) -> None:
+        g = self._gui
+        if "demo_list" not in g:
+            return
+        ids = [d.demo_id for d in self.session.state.demos]
+        g["demo_list"].options = ids or ["(none)"]
+        g["demo_list"].value = ids[-1] if ids else "(none)"
+        n = len(ids)
+        lo, hi = DEMO_TARGET
+        g["progress"].content = f"**{n}** demos recorded (target {lo}-{hi})" + (" - enough to export" if n >= lo else "")
+
+    def _build_gui(self) -> None:
+        from lndf.objects.families import CATEGORIES
+
+        srv, gui, g = self.server, self.server.gui, self._gui
+        srv.scene.set_up_direction("+z")
+        srv.scene.add_grid("/grid", width=1.2, height=1.2, cell_size=0.05, plane="xy", position=(0, 0, 0.0005))
+        g["status"] = gui.add_markdown("ready")
+        with gui.add_folder("View"):
+            for preset in ("front", "top", "gripper"):
+                button = gui.add_button(f"Camera: {preset}")
+                button.on_click(lambda event, p=preset: self._camera_preset(event.client, p))
+        with gui.add_folder("Object"):
+            g["category"] = gui.add_dropdown("Class", CATEGORIES, initial_value=self.session.state.object.category or "mug")
+            g["seed"] = gui.add_number("Seed", initial_value=int(self.session.state.object.seed), min=0, step=1)
+            g["scale"] = gui.add_slider("Scale", min=0.5, max=2.0, step=0.01, initial_value=float(self.session.state.object.scale))
+            load = gui.add_button("Load object")
+            load.on_click(lambda _: self._report(self._gui_load_object))
+            rand = gui.add_button("New random instance")
+            rand.on_click(lambda _: self._report(self._gui_random_object))
+            g["mesh_path"] = gui.add_text("Mesh file (in session)", initial_value="")
+            mesh_btn = gui.add_button("Load mesh file")
+            mesh_btn.on_click(lambda _: self._report(lambda: self._set_status(self.load_mesh(g["mesh_path"].value, g["scale"].value))))
+            upload = gui.add_upload_button("Upload mesh", mime_type="*/*")
+            upload.on_upload(lambda _: self._report(lambda: self._set_status(
+                self.upload_mesh(upload.value.name, upload.value.content, g["scale"].value))))
+            g["handle_shape"] = gui.add_dropdown("Handle shape", ("round", "D", "angled"), initial_value="round")
+            g["handle_height"] = gui.add_slider("Handle height", min=0.2, max=0.8, step=0.01, initial_value=0.5)
+            g["handle_azimuth"] = gui.add_slider("Handle azimuth (deg)", min=-180, max=180, step=5, initial_value=0)
+            handle = gui.add_button("Attach handle")
+            handle.on_click(lambda _: self._report(lambda: self._set_status(self.attach_handle(
+                shape=g["handle_shape"].value, height_frac=float(g["handle_height"].value),
+                azimuth_deg=float(g["handle_azimuth"].value)))))
+        with gui.add_folder("Gripper"):
+            g["width"] = gui.add_slider("Opening (m)", min=0.0, max=0.08, step=0.001, initial_value=float(self.session.state.opening_m))
+            g["width"].on_update(lambda _: self._report(self._gui_opening))
+            slide = gui.add_button("Slide to contact")
+            slide.on_click(lambda _: self._report(lambda: (self.slide_to_contact(), self._sync_gizmos())))
+            snap = gui.add_button("Snap roll to object axis")
+            snap.on_click(lambda _: self._report(lambda: (self.snap_roll(), self._sync_gizmos())))
+            g["align"] = gui.add_checkbox("Align approach on click", initial_value=False)
+            g["contact"] = gui.add_markdown("")
+        with gui.add_folder("Grasp"):
+            tg = gui.add_button("Test grasp")
+            tg.on_click(lambda _: self._report(self._gui_test_grasp))
+        if self.task.has_place:
+            with gui.add_folder("Placement"):
+                tp = gui.add_button("Test place")
+                tp.on_click(lambda _: self._report(self._gui_test_place))
+        with gui.add_folder("Demos"):
+            g["progress"] = gui.add_markdown("")
+            rec = gui.add_button("Record")
+            rec.on_click(lambda _: self._report(lambda: self._set_status(f"recorded {self.record().demo_id}")))
+            g["demo_list"] = gui.add_dropdown("Demo", ["(none)"])
+            rep = gui.add_button("Replay")
+            rep.on_click(lambda _: self._report(lambda: self.replay(g["demo_list"].value)))
+            dele = gui.add_button("Delete")
+            dele.on_click(lambda _: self._report(lambda: (self.delete_demo(g["demo_list"].value), self._set_status("deleted"))))
+            und = gui.add_button("Undo")
+            und.on_click(lambda _: self._report(lambda: self._set_status(f"undid {self.undo() or 'nothing'}")))
+        with gui.add_folder("Export"):
+            g["dataset_name"] = gui.add_text("Dataset folder", initial_value="dataset")
+            exp = gui.add_button("Export LeRobot dataset")
+            exp.on_click(lambda _: self._report(lambda: self._set_status(f"exported to {self.export(g['dataset_name'].value)}")))
+            g["repo_id"] = gui.add_text("Hub repo id", initial_value="", hint="USER/NAME; token from HF_TOKEN")
+            g["private"] = gui.add_checkbox("Private", initial_value=True)
+            push = gui.add_button("Push to the Hub")
+            push.on_click(lambda _: self._report(lambda: self._set_status(
+                f"pushed: {self.push(g['repo_id'].value, g['dataset_name'].value, g['private'].value)}")))
+
+        with gui.add_folder("Transfer preview"):
+            g["preview_category"] = gui.add_dropdown("New object class", CATEGORIES, initial_value="bowl_handle")
+            g["preview_seed"] = gui.add_number("New object seed", initial_value=1_000_100, min=0, step=1)
+            prev = gui.add_button("Transfer demos (L-NDF)")
+            prev.on_click(lambda _: self._report(self._gui_preview))
+
+        tcp = srv.scene.add_transform_controls("/gizmo/tcp", scale=0.12, depth_test=False)
+        tcp.on_update(lambda _: self._report(self._gui_tcp_moved))
+        g["tcp_gizmo"] = tcp
+        if self.task.has_place:
+            place = srv.scene.add_transform_controls("/gizmo/place", scale=0.1, depth_test=False)
+            place.on_update(lambda _: self._report(lambda: self.set_placement(_T_from_gizmo(place.position, place.wxyz))))
+            g["place_gizmo"] = place
+
+        @srv.scene.on_click()
+        def _(event) -> None:
+            if g["align"].value:
+                self._report(lambda: self.align_to_surface(event.ray_origin, event.ray_direction) and self._sync_gizmos())
+
+        self._refresh_demo_list()
+
+    def _camera_preset(self, client, preset: str) -> None:
+        if client is None:
+            return
+        if preset == "gripper":
+            T = self.T_world_tcp
+            position, look_at = T[:3, 3] - 0.25 * T[:3, 2] + np.array([0, -0.15, 0.05]), T[:3, 3]
+        else:
+            position, look_at = CAMERA_PRESETS[preset]
+        client.camera.position = tuple(position)
+        client.camera.look_at = tuple(look_at)
+
+    def _gui_load_object(self) -> None:
+        g = self._gui
+        self._set_status(self.new_object(g["category"].value, int(g["seed"].value), float(g["scale"].value)))
+
+    def _gui_random_object(self) -> None:
+        g = self._gui
+        g["seed"].value = int(np.random.default_rng().integers(1_000_000, 2_000_000))
+        self._gui_load_object()
+
+    def _gui_opening(self) -> None:
+        self._show_contact(self.set_opening(float(self._gui["width"].value)))
+
+    def _gui_tcp_moved(self) -> None:
+        giz = self._gui["tcp_gizmo"]
+        self._show_contact(self.set_tcp(_T_from_gizmo(giz.position, giz.wxyz)))
+
+    def _show_contact(self, depth: float) -> None:
+        self._gui["contact"].content = (f"**Penetrating by {depth * 1000:.1f} mm**" if depth > COLLISION_TOL_M
+                                        else "no collision")
+
+    def _gui_test_grasp(self) -> None:
+        r = self.test_grasp()
+        self._set_status("**Grasp: success**" if r.success else f"**Grasp failed:** {r.reason}")
+
+    def _gui_test_place(self) -> None:
+        r = self.test_place()
+        self._set_status("**Place: success**" if r.success else f"**Place failed:** {r.reason}")
+
+    def _gui_preview(self) -> None:
+        g = self._gui
+        out = self.transfer_preview(g["preview_category"].value, int(g["preview_seed"].value))
+        lines = [f"**Transfer** ({out['seconds']:.1f} s): grasp {'ok' if out['grasp'].success else out['grasp'].reason}"]
+        if "place" in out:
+            lines.append(f"place {'ok' if out['place'].success else out['place'].reason}")
+        self._set_status(", ".join(lines))
+
+    def close(self) -> None:
+        with self.lock:
+            if self.scene is not None:
+                self.scene.close()
+        if self.server is not None:
+            self.server.stop()
+
+
+def serve(config: StudioConfig) -> Studio:
+    """Start the studio server and return it (the server runs in background threads)."""
+    if config.host not in ("127.0.0.1", "localhost", "::1"):
+        log.warning("binding to %s: anyone who can reach this machine can use the studio", config.host)
+        print(f"warning: the studio is reachable from the network on {config.host}:{config.port}")
+    server = viser.ViserServer(host=config.host, port=config.port, verbose=False)
+    studio = Studio(config, server)
+    print(f"studio for task {studio.task.name} at http://{config.host}:{server.get_port()}  (session: {studio.session.root})")
+    return studio

@@ -1,0 +1,134 @@
+"""The studio in a real browser (Debian Chromium, driven by Playwright): load the page and see
+the scene, pick an object, drag the gizmo, Test grasp, Record two demos, delete one, Export —
+then check on the server that the dataset exists and lerobot loads it."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import viser
+
+from lndf.geometry import matrix_from_quat_wxyz
+from studio import Studio, StudioConfig
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+
+if CHROMIUM is None and not os.environ.get("CI"):
+    pytest.skip("Debian chromium is not installed (apt-get install chromium); CI installs it", allow_module_level=True)
+
+
+def _wait(predicate, timeout_s: float = 30.0, what: str = "condition", studio=None):
+    end = time.time() + timeout_s
+    while time.time() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}" + (f" (studio status: {studio.status})" if studio else ""))
+
+
+def _project(client, point_world, box) -> tuple[float, float]:
+    """Screen position (page pixels) of a world point for the client's camera."""
+    cam = client.camera
+    R = matrix_from_quat_wxyz(np.asarray(cam.wxyz))  # OpenCV convention: +z forward, +y down
+    p = R.T @ (np.asarray(point_world) - np.asarray(cam.position))
+    f = (box["height"] / 2) / np.tan(cam.fov / 2)
+    return box["x"] + box["width"] / 2 + f * p[0] / p[2], box["y"] + box["height"] / 2 + f * p[1] / p[2]
+
+
+@pytest.fixture()
+def studio(tmp_path):
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    app = Studio(StudioConfig(session=tmp_path / "session", task="mug_rack"), server)
+    yield app
+    app.close()
+
+
+@pytest.fixture()
+def page(studio):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:  # Playwright gives every launch a fresh, empty profile
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM, headless=True,
+            args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"])
+        pg = browser.new_page(viewport={"width": 1280, "height": 800})
+        pg.goto(f"http://127.0.0.1:{studio.server.get_port()}")
+        yield pg
+        browser.close()
+
+
+def _click(page, label: str) -> None:
+    page.get_by_role("button", name=label, exact=True).click()
+
+
+def test_author_and_export_in_the_browser(studio, page):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    t0 = time.time()
+    page.get_by_role("button", name="Test grasp", exact=True).wait_for(timeout=60_000)
+    client = _wait(lambda: next(iter(studio.server.get_clients().values()), None), what="a connected client")
+    ready_s = time.time() - t0
+    page.wait_for_timeout(1500)  # let the streamed scene arrive before looking at it
+
+    # Pick an object: a new random instance.
+    before = studio.scene.obj.name
+    _click(page, "New random instance")
+    _wait(lambda: studio.scene.obj.name != before, what="a new object")
+
+    # Drag the gizmo's x arrow: the server must see the TCP move.
+    _click(page, "Camera: front")
+    page.wait_for_timeout(800)
+    box = page.locator("canvas").first.bounding_box()
+    T = studio.T_world_tcp
+    start = _project(client, T[:3, 3] + 0.09 * T[:3, 0], box)
+    end = _project(client, T[:3, 3] + 0.16 * T[:3, 0], box)
+    x_before = T[0, 3]
+    page.mouse.move(*start)
+    page.wait_for_timeout(600)  # software WebGL: let the hover register on the arrow
+    page.mouse.down()
+    page.wait_for_timeout(200)
+    for k in range(1, 13):
+        page.mouse.move(start[0] + (end[0] - start[0]) * k / 12, start[1] + (end[1] - start[1]) * k / 12)
+        page.wait_for_timeout(80)
+    page.mouse.up()
+    _wait(lambda: abs(studio.T_world_tcp[0, 3] - x_before) > 0.005, what="the gizmo drag to move the TCP")
+
+    # Test grasp from the page.
+    studio.last_grasp = None
+    _click(page, "Test grasp")
+    _wait(lambda: studio.last_grasp is not None, what="the grasp check")
+    page.get_by_text("Grasp", exact=False).first.wait_for()
+
+    # Record two demos: the poses come from the oracle (standing in for a user's gizmo work);
+    # the clicks come from the browser.
+    from tests.test_studio_server import author_valid_demos
+
+    combos = author_valid_demos(studio, 2)  # two different valid demos, recorded server-side...
+    studio.undo()
+    studio.undo()  # ...then taken back: the browser records them
+    for k, (T_tcp, T_place) in enumerate(combos, start=1):
+        studio.set_tcp(T_tcp)
+        studio.set_placement(T_place)
+        studio._sync_gizmos()
+        _click(page, "Record")
+        _wait(lambda: len(studio.session.state.demos) == k, what="Record", studio=studio)
+    _click(page, "Delete")
+    _wait(lambda: len(studio.session.state.demos) == 1, what="Delete", studio=studio)
+
+    _click(page, "Export LeRobot dataset")
+    root = studio.session.root / "export" / "dataset"
+    _wait(lambda: (root / "meta" / "info.json").is_file(), timeout_s=120, what="the exported dataset", studio=studio)
+    dataset = LeRobotDataset("local/lndf-demos", root=root)
+    assert dataset.num_episodes == len(studio.session.state.demos)
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "studio.png"))
+    print(f"page ready in {ready_s:.1f} s; screenshot in {ARTIFACTS / 'studio.png'}")

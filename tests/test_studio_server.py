@@ -1,0 +1,153 @@
+"""The studio without a browser: actions, handles, session save/restore, path confinement,
+upload limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+import viser
+
+from lndf.errors import LndfError
+from lndf.geometry import make_T
+from studio import Studio, StudioConfig
+from studio._session import MAX_UPLOAD_BYTES, SessionError
+
+
+@pytest.fixture()
+def server():
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield srv
+    srv.stop()
+
+
+def author_valid_demos(studio: Studio, count: int = 1) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Set grasps and placements as a user would with the gizmos (the oracle's landmark poses
+    stand in for the user's hand), testing and adjusting until ``count`` different demos are
+    recorded. Returns their (T_world_tcp, T_world_obj_place)."""
+    from lndf.demos.oracle import grasp_candidates, placement_candidates
+
+    task = studio.task
+    studio.new_object(task.demo_category, 1_000_001)
+    found = []
+    for T_obj_tcp in grasp_candidates(studio.scene.obj, task.grasp_kind):
+        studio.set_tcp(studio.T_world_obj @ T_obj_tcp)
+        if not studio.test_grasp().success:
+            continue
+        places = placement_candidates(studio.scene.obj, task.place_kind)[:4] if task.has_place else [None]
+        for T_place in places:
+            if T_place is not None:
+                studio.set_placement(T_place)
+                if not studio.test_place().success:
+                    continue
+            try:
+                studio.record()
+            except LndfError as exc:
+                assert "not recorded" in str(exc)
+                continue
+            found.append((studio.T_world_tcp, T_place))
+            if len(found) == count:
+                return found
+            break  # the next demo uses another grasp
+    raise AssertionError(f"found only {len(found)} recordable demos")
+
+
+def test_grasp_feedback_record_delete_undo_and_restore(tmp_path, server):
+    studio = Studio(StudioConfig(session=tmp_path, task="mug_rack"), server)
+    assert studio.view is not None and studio.scene.obj.name.startswith("mug-")
+
+    # Live collision feedback: a gripper pushed into the mug turns red.
+    inside = make_T(np.diag([1.0, -1.0, -1.0]), studio.T_world_obj[:3, 3] + [0, 0, 0.03])
+    assert studio.set_tcp(inside) > 0.001
+    node_colors = {tuple(studio.view.geom_nodes[g].color) for g in studio.view.geom_nodes
+                   if studio.scene.model.geom_bodyid[g] == studio.scene.hand_body}
+    assert node_colors == {(230, 40, 40)}
+
+    far = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, -0.3, 0.3])
+    studio.set_tcp(far)
+    assert studio.test_grasp().success is False
+
+    _, (grasp, _) = author_valid_demos(studio, 2)  # the gripper stays at the last one
+    first, second = studio.session.state.demos
+    with pytest.raises(SessionError, match=f"identical to {second.demo_id}"):
+        studio.record()
+    studio.delete_demo(first.demo_id)
+    assert [d.demo_id for d in studio.session.state.demos] == [second.demo_id]
+    assert studio.undo() == f"delete {first.demo_id}"
+    assert len(studio.session.state.demos) == 2
+    demo = studio.session.load_demo(second.demo_id)
+    assert demo.task == "mug_rack" and demo.trajectory.success and len(demo.cloud_world) > 500
+    studio.close()
+
+    restored = Studio(StudioConfig(session=tmp_path, task="mug_rack"))
+    assert len(restored.session.state.demos) == 2
+    assert np.allclose(restored.T_world_tcp, grasp)
+    restored.close()
+
+
+def test_slide_snap_and_align_helpers(tmp_path):
+    studio = Studio(StudioConfig(session=tmp_path, task="handle_grasp"))
+    start = make_T(np.diag([1.0, -1.0, -1.0]), studio.T_world_obj[:3, 3] + [0.0, 0.0, 0.2])
+    studio.set_tcp(start)
+    moved = studio.slide_to_contact()
+    assert 0.0 < moved < 0.15
+    assert studio.penetration_m <= 0.001
+    studio.snap_roll()
+    assert abs(np.dot(studio.T_world_tcp[:3, 2], studio.T_world_tcp[:3, 1])) < 1e-9
+    top = float(studio.scene.obj.mesh.bounds[1, 2])
+    hit = studio.align_to_surface([0.0, -0.5, top / 2], [0.0, 1.0, 0.0])
+    assert hit and studio.T_world_tcp[:3, 2] == pytest.approx([0, 1, 0], abs=0.1)
+    assert not studio.align_to_surface([0.0, -0.5, 2.0], [0.0, 1.0, 0.0])
+    studio.close()
+
+
+def test_paths_are_confined_and_uploads_checked(tmp_path):
+    studio = Studio(StudioConfig(session=tmp_path / "s", task="bottle_shelf"))
+    with pytest.raises(SessionError, match="outside the session"):
+        studio.load_mesh(str(tmp_path / "elsewhere.stl"))
+    with pytest.raises(SessionError, match="outside the session"):
+        studio.load_mesh("../../etc/passwd")
+    with pytest.raises(SessionError, match="upload limit"):
+        studio.upload_mesh("huge.stl", b"0" * (MAX_UPLOAD_BYTES + 1))
+    with pytest.raises(SessionError, match="not a mesh file"):
+        studio.upload_mesh("notes.exe", b"MZ...")
+    with pytest.raises(SessionError, match="evil.obj"):
+        studio.upload_mesh("evil.obj", b"this is not an obj")
+    can = trimesh.creation.cylinder(radius=0.03, height=0.12, sections=24)
+    message = studio.upload_mesh("../../my can.stl", can.export(file_type="stl"))
+    assert "loaded" in message
+    assert (tmp_path / "s" / "uploads" / "my_can.stl").is_file()
+    assert not list((tmp_path / "s" / "uploads").glob(".upload*")), "no temp files left"
+    with pytest.raises(LndfError):
+        studio.new_object("teapot", 3)
+    studio.close()
+
+
+@pytest.mark.parametrize("task", ["bowl_shelf", "bottle_shelf", "handle_grasp"])
+def test_demos_can_be_authored_and_exported_for_every_task(tmp_path, task):
+    from lndf.dataset import load_demos
+
+    studio = Studio(StudioConfig(session=tmp_path, task=task))
+    author_valid_demos(studio, 2)
+    out = studio.export("ds")
+    demos = load_demos(out)
+    assert len(demos) == 2 and all(d.task == task and d.trajectory.success for d in demos)
+    studio.close()
+
+
+def test_transfer_preview_moves_gripper_and_placement_to_the_prediction(tmp_path, monkeypatch):
+    """Transfer the session's demos to a new object and test the prediction in physics (with the
+    Geom baseline and fewer RANSAC iterations, to keep it quick)."""
+    import lndf.transfer.transfer as transfer_module
+    from lndf.transfer.geom import GeomConfig
+
+    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
+    studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"))
+    author_valid_demos(studio, 2)
+    before = studio.T_world_tcp
+    out = studio.transfer_preview("bottle", 1_000_123, method="geom")
+    assert studio.scene.obj.name == "bottle-1000123"
+    assert not np.allclose(studio.T_world_tcp, before), "the gripper moved to the predicted grasp"
+    assert out["grasp"].reason and out["place"].reason
+    assert np.isfinite(out["grasp_energy"]) and out["seconds"] > 0
+    studio.close()
