@@ -16,18 +16,12 @@ def delete_episodes(dataset_dir: str | os.PathLike, episode_indices: list[int], 
     lerobot's ``delete_episodes`` (what ``lerobot-edit-dataset`` runs), then the side table
     carried over; written through a temporary folder."""
     from lndf.dataset import _lerobot
-    from lndf.dataset.errors import DatasetError
-    from lndf.dataset.export import _temp_sibling, move_into_place, remove_stale_temps
+    from lndf.dataset.export import move_into_place, new_output_folder
     from lndf.dataset.load import _repo_id, attach_side_table
 
     src, out = Path(dataset_dir), Path(out_dir)
     layout.check_lndf_features(src, layout.read_info(src))
-    if out.parent.is_dir():
-        remove_stale_temps(out)
-    if out.exists():
-        raise DatasetError(f"{out} already exists; choose another output folder")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temp_sibling(out, "partial")
+    tmp = new_output_folder(out)
     try:
         _lerobot.delete_episodes(src, _repo_id(src), sorted({int(i) for i in episode_indices}), tmp)
         attach_side_table(tmp, [src])

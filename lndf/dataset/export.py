@@ -203,6 +203,17 @@ def _temp_sibling(out: Path, kind: str) -> Path:
     return out.parent / f".{out.name}.lndf-{kind}-{os.getpid()}"
 
 
+def new_output_folder(out: Path) -> Path:
+    """Check that ``out`` does not exist yet (clearing stale temp folders beside it) and return a
+    temp sibling to build into; ``move_into_place`` then renames it to ``out``."""
+    if out.parent.is_dir():
+        remove_stale_temps(out)
+    if out.exists():
+        raise DatasetError(f"{out} already exists; choose another output folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return _temp_sibling(out, "partial")
+
+
 def remove_stale_temps(out: Path) -> None:
     """Clean up after killed writes at ``out``'s place: remove their partial folders (never a
     finished dataset); an old copy left mid-swap is put back if ``out`` is missing, else removed."""

@@ -59,16 +59,11 @@ def download_dataset(repo_id: str, out_dir: str | os.PathLike, *, revision: str 
     """Download the dataset repo into ``out_dir`` (which must not exist), through a temporary
     folder, so a failed download leaves nothing behind."""
     from lndf.dataset import _lerobot
-    from lndf.dataset.export import _temp_sibling, move_into_place, remove_stale_temps
+    from lndf.dataset.export import move_into_place, new_output_folder
 
     check_repo_id(repo_id)
     out = Path(out_dir)
-    if out.parent.is_dir():
-        remove_stale_temps(out)
-    if out.exists():
-        raise DatasetError(f"{out} already exists; choose another output folder")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temp_sibling(out, "partial")
+    tmp = new_output_folder(out)
     try:
         _lerobot.download(repo_id, tmp, revision)
         shutil.rmtree(tmp / ".cache", ignore_errors=True)
