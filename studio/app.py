@@ -114,6 +114,7 @@ class Studio:
             if self.scene is not None:
                 self.scene.close()
             self.scene = scene
+            self._gripper_bodies = self._gripper_bodies_of(scene)  # hand and fingers: tinted on collision
             self.T_world_obj = make_T(np.eye(3), [0.0, 0.0, -float(sim_obj.mesh.bounds[0, 2])])
             self.session.state.object = choice
             state = self.session.state
@@ -156,11 +157,10 @@ class Studio:
         return make_T(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, top + 0.08])
 
     def _default_placement(self) -> np.ndarray:
-        from lndf.sim.scene import SHELF_PLATE_CENTRE_SHELF, T_WORLD_RACK, T_WORLD_SHELF
+        from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK
 
         if self.task.fixture == "shelf":
-            centre = T_WORLD_SHELF[:3, :3] @ SHELF_PLATE_CENTRE_SHELF + T_WORLD_SHELF[:3, 3]
-            return make_T(np.eye(3), centre + [0, 0, 0.005])
+            return make_T(np.eye(3), SHELF_PLATE_CENTRE_WORLD + [0, 0, 0.005])
         if self.task.fixture == "rack":
             return make_T(np.eye(3), T_WORLD_RACK[:3, 3] + [0.0, -0.15, 0.12])
         return self.T_world_obj.copy()
@@ -202,13 +202,13 @@ class Studio:
         depth = start_penetration(s, ("pad", "gripper"), ("object", "fixture", "table"))
         if self.view is not None:
             self.view.update(s.data)
-            self.view.tint_bodies(self._gripper_bodies(), COLLISION_RGB if depth > COLLISION_TOL_M else None)
+            self.view.tint_bodies(self._gripper_bodies, COLLISION_RGB if depth > COLLISION_TOL_M else None)
         self.penetration_m = depth
         return depth
 
-    def _gripper_bodies(self) -> list[int]:
-        m = self.scene.model
-        hand = self.scene.hand_body
+    @staticmethod
+    def _gripper_bodies_of(scene) -> list[int]:
+        m, hand = scene.model, scene.hand_body
         return [b for b in range(m.nbody) if b == hand or m.body_parentid[b] == hand]
 
     def slide_to_contact(self, max_travel_m: float = 0.15, step_m: float = 0.001) -> float:
@@ -351,7 +351,7 @@ class Studio:
         object with the four cameras, and store the demo in the session."""
         from lndf.demos.record import Demo
         from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-        from lndf.sim.scene import T_WORLD_RACK, T_WORLD_SHELF
+        from lndf.sim.scene import fixture_frame
         from lndf.sim.trajectory import simulate_trajectory
 
         with self.lock:
@@ -372,10 +372,9 @@ class Studio:
                     "object_id": obj.name} if choice.kind == "procedural" and choice.handle is None
                    else {"kind": "mesh", "object_id": obj.name, "scale": choice.scale, "mesh_file": choice.mesh_file,
                          "handle": choice.handle, "category": choice.category or None, "seed": choice.seed})
-            fixture = {"rack": T_WORLD_RACK, "shelf": T_WORLD_SHELF}.get(self.task.fixture)
             demo = Demo(task=self.task.name, object_ref=ref, pose_kind="upright", T_world_obj_start=self.T_world_obj,
                         cloud_world=cloud, cameras=cameras, T_world_tcp_grasp=G, T_world_obj_place=P,
-                        T_world_fixture=fixture, grasp_check=self.last_grasp.to_dict() if self.last_grasp else {},
+                        T_world_fixture=fixture_frame(self.task.fixture), grasp_check=self.last_grasp.to_dict() if self.last_grasp else {},
                         place_check=self.last_place.to_dict() if self.last_place else None, trajectory=traj,
                         info={"source": "studio"})
             entry = self.session.add_demo(demo)

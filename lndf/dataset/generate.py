@@ -52,7 +52,7 @@ def attempt_episode(task_name: str, test_class: str, pose: str, seed: int, index
     """One transfer attempt: (Demo, "ok") if the synthesised episode succeeds, else (None, why)."""
     from lndf.demos.record import Demo
     from lndf.evaluation.trial import TrialSpec, sample_world
-    from lndf.sim.scene import T_WORLD_RACK, T_WORLD_SHELF
+    from lndf.sim.scene import fixture_frame
     from lndf.sim.trajectory import simulate_trajectory
     from lndf.tasks import get_task
 
@@ -71,10 +71,9 @@ def attempt_episode(task_name: str, test_class: str, pose: str, seed: int, index
                                    object_held=world.pose.held, T_world_obj_place=T_place_obj)
         if not traj.success:
             return None, traj.reason
-        fixture = {"rack": T_WORLD_RACK, "shelf": T_WORLD_SHELF}.get(task.fixture)
         demo = Demo(task=task_name, object_ref=world.object_ref, pose_kind=pose,
                     T_world_obj_start=world.pose.T_world_obj, cloud_world=world.cloud_world, cameras=world.cameras,
-                    T_world_tcp_grasp=T_grasp, T_world_obj_place=T_place_obj, T_world_fixture=fixture,
+                    T_world_tcp_grasp=T_grasp, T_world_obj_place=T_place_obj, T_world_fixture=fixture_frame(task.fixture),
                     grasp_check={}, place_check=None, trajectory=traj,
                     info={"source": "transfer", "method": transferer.method, "grasp_energy": grasp.energy,
                           "attempt": index, "seed": seed})

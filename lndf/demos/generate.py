@@ -12,7 +12,7 @@ from lndf.demos.record import Demo
 from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
 from lndf.sim.checks import GraspResult, PlaceResult, grasp_check, place_check
 from lndf.sim.poses import POSE_KINDS, sample_object_pose, sample_scale
-from lndf.sim.scene import T_WORLD_RACK, T_WORLD_SHELF, Scene, SceneConfig, SimObject
+from lndf.sim.scene import Scene, SceneConfig, SimObject, fixture_frame
 from lndf.sim.trajectory import simulate_trajectory
 from lndf.tasks import Task, get_task
 
@@ -65,10 +65,6 @@ def oracle_placement(scene: Scene, kind: str, max_candidates: int = 4) -> tuple[
     return found[0] if found else (None, last)
 
 
-def _fixture_frame(fixture: str) -> np.ndarray | None:
-    return {"rack": T_WORLD_RACK, "shelf": T_WORLD_SHELF}.get(fixture)
-
-
 def oracle_demo(task: Task | str, object_seed: int, rng: np.random.Generator, *, pose_kind: str = "upright",
                 category: str | None = None, backend: str = "auto", scene_config: SceneConfig | None = None
                 ) -> tuple[Demo | None, str]:
@@ -119,7 +115,7 @@ def oracle_demo(task: Task | str, object_seed: int, rng: np.random.Generator, *,
             object_ref={"kind": "procedural", "category": category, "seed": int(object_seed), "scale": scale,
                         "object_id": obj.object_id},
             pose_kind=pose_kind, T_world_obj_start=pose.T_world_obj, cloud_world=cloud, cameras=cameras,
-            T_world_tcp_grasp=T_world_tcp, T_world_obj_place=T_place, T_world_fixture=_fixture_frame(task.fixture),
+            T_world_tcp_grasp=T_world_tcp, T_world_obj_place=T_place, T_world_fixture=fixture_frame(task.fixture),
             grasp_check=grasp_res.to_dict(), place_check=None if place_res is None else place_res.to_dict(),
             trajectory=traj, info={"object_landmarks": sim_obj.landmarks, "object_held": pose.held},
         )

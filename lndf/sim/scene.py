@@ -79,6 +79,13 @@ SHELF_PLATE_TOP_Z_M = 0.10
 SHELF_WALL_HALF_M = (0.15, 0.005, 0.10)
 SHELF_PLATE_CENTRE_SHELF = np.array([0.0, SHELF_PLATE_HALF_M[1], SHELF_PLATE_TOP_Z_M])
 T_WORLD_SHELF = make_T(rotation_about_axis([0, 0, 1], np.pi), [0.0, 0.40, 0.0])
+SHELF_PLATE_CENTRE_WORLD = T_WORLD_SHELF[:3, :3] @ SHELF_PLATE_CENTRE_SHELF + T_WORLD_SHELF[:3, 3]
+"""Centre of the shelf plate's top surface, world frame."""
+
+
+def fixture_frame(fixture: str) -> np.ndarray | None:
+    """World pose of a scene fixture's frame (``"rack"`` / ``"shelf"``); None for ``"none"``."""
+    return {"rack": T_WORLD_RACK, "shelf": T_WORLD_SHELF}.get(fixture)
 """Shelf wall at y = 0.4 m, the plate (10 cm above the table) reaching toward the origin."""
 
 

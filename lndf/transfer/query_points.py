@@ -103,10 +103,9 @@ def _peg_frame() -> np.ndarray:
 
 
 def _plate_frame() -> np.ndarray:
-    from lndf.sim.scene import SHELF_PLATE_CENTRE_SHELF, T_WORLD_SHELF
+    from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_SHELF
 
-    centre = T_WORLD_SHELF[:3, :3] @ SHELF_PLATE_CENTRE_SHELF + T_WORLD_SHELF[:3, 3]
-    return make_T(T_WORLD_SHELF[:3, :3], centre)
+    return make_T(T_WORLD_SHELF[:3, :3], SHELF_PLATE_CENTRE_WORLD)
 
 
 def place_query_set(task: str, n: int = 1000, seed: int = 0) -> QuerySet:
