@@ -1,0 +1,70 @@
+"""The grid field's hand-written trilinear interpolation against torch's grid_sample, and its
+analytic gradient against finite differences."""
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from lndf.transfer.grid_field import GridField, trilinear
+
+
+def _volume(R=7, D=5, seed=0):
+    return torch.randn(R ** 3, D, generator=torch.Generator().manual_seed(seed), dtype=torch.float64)
+
+
+def test_trilinear_matches_grid_sample():
+    R, D = 7, 5
+    values = _volume(R, D)
+    g = torch.rand(300, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64) * (R - 1)
+    ours = trilinear(values, g, R)
+    vol = values.T.reshape(1, D, R, R, R)  # (z, y, x) memory order -> grid_sample's (D, H=z?, ...)
+    u = (2 * g / (R - 1) - 1).view(1, 1, 1, -1, 3)
+    ref = F.grid_sample(vol, u, mode="bilinear", align_corners=True).view(D, -1).T
+    assert torch.allclose(ours, ref, atol=1e-12)
+
+
+def test_trilinear_exact_at_vertices_and_clamped_outside():
+    R = 5
+    values = _volume(R, 3)
+    ijk = torch.tensor([[0, 0, 0], [4, 4, 4], [1, 2, 3]], dtype=torch.float64)  # (x, y, z)
+    idx = (ijk[:, 2] * R + ijk[:, 1]) * R + ijk[:, 0]
+    assert torch.allclose(trilinear(values, ijk, R), values[idx.long()], atol=1e-12)
+    outside = torch.tensor([[-3.0, 0, 0], [9.0, 4, 4]], dtype=torch.float64, requires_grad=True)
+    out = trilinear(values, outside, R)
+    assert torch.allclose(out, values[torch.tensor([0, R ** 3 - 1])], atol=1e-3)
+    out.sum().backward()
+    assert torch.all(outside.grad[:, 0] == 0)  # no pull along the axis that left the grid
+    assert torch.all(outside.grad[:, 1:] != 0)  # one-sided slopes on the faces it still lies on
+
+
+def test_trilinear_gradient_matches_finite_differences():
+    R = 6
+    values = _volume(R, 4, seed=3)
+    g = (torch.rand(40, 3, generator=torch.Generator().manual_seed(4), dtype=torch.float64) * (R - 1.2) + 0.1)
+    g.requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda x: trilinear(values, x, R), (g,), eps=1e-6, atol=1e-6)
+
+
+class _LinearField:
+    """A stand-in model whose descriptors are a known smooth function of position."""
+
+    class _Out:
+        def __init__(self, d):
+            self.descriptors = d
+
+    def query(self, latent, points):
+        x = points
+        d = torch.stack([torch.sin(7 * x[..., 0]), torch.cos(5 * x[..., 1]), x[..., 2] + 1, x[..., 0] * x[..., 1] + 1], -1)
+        return self._Out(F.normalize(d, dim=-1))
+
+
+def test_grid_field_approximates_the_field_it_samples():
+    class Latent:
+        centre_m = torch.zeros(1, 3)
+
+    model = _LinearField()
+    field = GridField(model, Latent(), np.array([-0.1, -0.1, -0.1]), np.array([0.1, 0.1, 0.1]), 48)
+    pts = (torch.rand(2, 500, 3, generator=torch.Generator().manual_seed(0)) - 0.5) * 0.18
+    err = (field(pts) - model.query(None, pts).descriptors).abs().max()
+    assert field(pts).shape == (2, 500, 4)
+    assert err < 2e-3
