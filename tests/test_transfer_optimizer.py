@@ -61,8 +61,8 @@ class KeypointField(torch.nn.Module):
         return FieldOutput(torch.zeros(points.shape[:-1]), desc.view(*points.shape[:-1], self.k))
 
 
-@pytest.mark.parametrize("field", ["cached", "network"])
-def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field):
+@pytest.mark.parametrize("field,coarse,iterations", [("cached", 0, 200), ("network", 0, 200), ("cached", 1000, 80)])
+def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, iterations):
     obj, cloud = mug_cloud
     model = KeypointField()
     queries = grasp_query_set("mug_rack", 300, seed=0).points
@@ -72,14 +72,27 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field):
 
     target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
     T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
-    cfg = PoseOptimizerConfig(n_init=12, iterations=200, lr=0.02, field=field, energy="cos", cloud_points=len(cloud), seed=0,
-                              refine_iterations=60)
+    cfg = PoseOptimizerConfig(n_init=12, iterations=iterations, lr=0.02, field=field, energy="cos", cloud_points=len(cloud),
+                              seed=0, refine_iterations=60, coarse_candidates=coarse)
     result = optimise_query_pose(model, transform_points(T_move, cloud), queries, target, cfg)
+    assert model.dummy.requires_grad and model.dummy.grad is None, "weights frozen inside, restored after"
     expected = T_move @ T_demo_tcp
     assert np.linalg.norm(result.T_world_query[:3, 3] - expected[:3, 3]) < 0.005
     assert rotation_angle_deg(result.T_world_query[:3, :3], expected[:3, :3]) < 5.0
     assert np.all(np.diff(result.energies) >= 0), "candidates ranked by energy"
     assert result.candidates.shape == (12, 4, 4)
+
+
+def test_early_stop_ends_once_no_start_improves(mug_cloud):
+    obj, cloud = mug_cloud
+    model = KeypointField()
+    queries = grasp_query_set("mug_rack", 100, seed=0).points
+    target = np.full((100, model.k), 1 / np.sqrt(model.k))
+    base = dict(n_init=4, iterations=300, field="cached", cloud_points=len(cloud), refine_top_k=0, seed=0)
+    loose = optimise_query_pose(model, cloud, queries, target, PoseOptimizerConfig(**base, tolerance=1.0))
+    exact = optimise_query_pose(model, cloud, queries, target, PoseOptimizerConfig(**base, tolerance=0.0))
+    assert loose.iterations == 26, "a tolerance no step can beat stops after the first window"
+    assert exact.iterations == 300
 
 
 def test_geom_recovers_a_known_transform(mug_cloud):

@@ -147,7 +147,7 @@ def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
         grasp = transferer.grasp(cloud, seed=world.method_seed)
         g = grasp_check(scene, pose.T_world_obj, grasp.T_world_tcp)
         record["grasp"] = {"success": bool(g.success), "reason": g.reason, "energy": grasp.energy,
-                           "seconds": round(grasp.seconds, 3), "T_world_tcp": grasp.T_world_tcp.round(6).tolist()}
+                           "seconds": round(grasp.seconds, 3), "steps": grasp.iterations, "T_world_tcp": grasp.T_world_tcp.round(6).tolist()}
         if proc is not None:
             try:
                 cands = [pose.T_world_obj @ C for C in grasp_candidates(sim_obj, task.grasp_kind)]
@@ -161,7 +161,7 @@ def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
             T_place = place.T_world_motion @ pose.T_world_obj
             p = place_check(scene, T_place)
             record["place"] = {"success": bool(p.success), "reason": p.reason, "success_lax": bool(p.success_lax),
-                               "energy": place.energy, "seconds": round(place.seconds, 3),
+                               "energy": place.energy, "seconds": round(place.seconds, 3), "steps": place.iterations,
                                "T_world_obj_place": T_place.round(6).tolist()}
             if proc is not None:
                 try:

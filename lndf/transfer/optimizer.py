@@ -6,8 +6,12 @@ All ``M`` initialisations are optimised together in one tensor. Two ways to eval
 - ``field="network"``: the network at every step (what the reference does; ~150 ms a step here).
 - ``field="cached"`` (default): the descriptor field of the observed cloud is a fixed function of
   position, so it is sampled once on a grid around the cloud and trilinearly interpolated during
-  the optimisation; the best few candidates are then refined on the true network. The grid pass
-  is one batched forward (no gradients), each step afterwards is a 32-channel grid sample.
+  the optimisation (``lndf.transfer.grid_field``); the best few candidates are then refined on the
+  true network. The grid pass is one batched forward (no gradients); each step afterwards is a
+  gather of 8 grid corners per point with an analytic gradient.
+
+Either way the network's weights are frozen while it runs, so backward passes compute gradients
+for the poses only.
 
 Pose parameterisation: for initialisation j, ``X_j = Exp(w_j) R0_j (q - c_q) + p_j`` with ``q``
 the query points in their frame, ``c_q`` their centroid (rotating about the set's own centre
@@ -18,6 +22,7 @@ uniform offset inside the cloud's bounding box.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 from typing import Literal, Sequence
@@ -28,17 +33,21 @@ from torch.nn import functional as F
 
 from lndf.errors import ParameterError
 from lndf.geometry import make_T, random_rotation
+from lndf.transfer.grid_field import GridField
 
 __all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_query_pose"]
 
 
 @dataclass(frozen=True)
 class PoseOptimizerConfig:
-    """Settings of the pose optimiser (defaults: L-NDF's, spec §3.3-3.4)."""
+    """Settings of the pose optimiser. Defaults: L-NDF's (spec §3.3-3.4) with a coarse start
+    (the 10 best of 2000 random poses instead of 20 random ones) and 200 instead of 500 steps,
+    which measured better success in a fifth of the time (docs/evaluation.md); ``reference()``
+    is the reference's loop."""
 
-    n_init: int = 20
-    """Random initialisations optimised in parallel."""
-    iterations: int = 500
+    n_init: int = 10
+    """Initialisations optimised in parallel (the reference: 20 random ones for L-NDF)."""
+    iterations: int = 200
     """Adam steps (an early stop ends sooner once every initialisation has converged)."""
     lr: float = 0.01
     """Adam learning rate on axis-angle (rad) and translation (m)."""
@@ -58,9 +67,20 @@ class PoseOptimizerConfig:
     """With the cached field: candidates refined on the true network."""
     refine_iterations: int = 40
     """With the cached field: network steps for each refined candidate."""
-    tolerance: float = 1e-5
-    """Early stop when no initialisation's energy moved by more than this over 25 steps."""
+    tolerance: float = 1e-4
+    """Early stop once no initialisation has lowered its best energy by more than this over 25
+    steps (0: always run every iteration, as the reference)."""
+    coarse_candidates: int = 2000
+    """Random poses scored (no gradients) before the optimisation; the ``n_init`` best start it.
+    0: ``n_init`` plain random starts, as the reference."""
+    coarse_points: int = 200
+    """Query points used to score the coarse candidates."""
     seed: int = 0
+
+    @classmethod
+    def reference(cls, **overrides) -> "PoseOptimizerConfig":
+        """The reference's loop: 500 steps from plain random starts, no early stop."""
+        return cls(**{"n_init": 20, "iterations": 500, "coarse_candidates": 0, "tolerance": 0.0, **overrides})
 
     def validate(self) -> "PoseOptimizerConfig":
         if self.n_init < 1 or self.iterations < 1:
@@ -69,6 +89,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
         if self.field not in ("cached", "network"):
             raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
+        if self.coarse_candidates < 0 or self.coarse_points < 1:
+            raise ParameterError("coarse_candidates must be >= 0 and coarse_points >= 1")
         if not 8 <= self.cache_resolution <= 160:
             raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
         return self
@@ -135,26 +157,16 @@ def _so3_exp(w: torch.Tensor) -> torch.Tensor:
     return eye + a[..., None] * K + b[..., None] * (K @ K)
 
 
-class _CachedField:
-    """Descriptors of one encoded cloud on a regular grid, trilinearly interpolated."""
-
-    def __init__(self, model, latent, lo: np.ndarray, hi: np.ndarray, resolution: int):
-        device = latent.centre_m.device
-        self.lo = torch.as_tensor(lo, dtype=torch.float32, device=device)
-        self.hi = torch.as_tensor(hi, dtype=torch.float32, device=device)
-        axes = [torch.linspace(float(lo[k]), float(hi[k]), resolution, device=device) for k in range(3)]
-        zz, yy, xx = torch.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
-        grid = torch.stack([xx, yy, zz], -1).view(1, -1, 3)
-        with torch.no_grad():
-            chunks = [model.query(latent, g).descriptors for g in torch.split(grid, 65536, dim=1)]
-        desc = torch.cat(chunks, dim=1)[0]  # (R^3, D) in z, y, x order
-        self.volume = desc.T.reshape(1, desc.shape[1], resolution, resolution, resolution).contiguous()
-
-    def __call__(self, points: torch.Tensor) -> torch.Tensor:
-        u = 2 * (points - self.lo) / (self.hi - self.lo) - 1
-        sampled = F.grid_sample(self.volume, u.view(1, 1, 1, -1, 3), mode="bilinear", padding_mode="border",
-                                align_corners=True)
-        return F.normalize(sampled.view(self.volume.shape[1], -1).T, dim=-1).view(*points.shape[:-1], -1)
+@contextlib.contextmanager
+def _frozen(model: torch.nn.Module):
+    """No weight gradients inside (restores each parameter's flag afterwards)."""
+    flags = [p.requires_grad for p in model.parameters()]
+    model.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(model.parameters(), flags):
+            p.requires_grad_(flag)
 
 
 def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
@@ -163,11 +175,14 @@ def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tens
     return -F.cosine_similarity(desc, target.expand_as(desc), dim=-1).mean(-1)
 
 
-def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance):
+def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25):
+    """Adam on (w, p). Stops early once no initialisation has lowered its best energy by more
+    than ``tolerance`` over the last ``patience`` steps."""
     w = w.clone().requires_grad_(True)
     p = p.clone().requires_grad_(True)
     opt = torch.optim.Adam([w, p], lr=lr)
-    history = []
+    best_history: list[torch.Tensor] = []
+    best = None
     steps = 0
     for steps in range(1, iterations + 1):
         R = _so3_exp(w) @ R0
@@ -176,11 +191,13 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance)
         opt.zero_grad(set_to_none=True)
         energy.sum().backward()
         opt.step()
-        history.append(energy.detach())
-        if len(history) > 25:
-            if (history[-1] - history[-26]).abs().max() < tolerance:
+        e = energy.detach()
+        best = e if best is None else torch.minimum(best, e)
+        best_history.append(best)
+        if len(best_history) > patience:
+            if (best_history[0] - best).max() < tolerance:
                 break
-            history.pop(0)
+            best_history.pop(0)
     with torch.no_grad():
         R = _so3_exp(w) @ R0
         X = q_centred @ R.transpose(1, 2) + p[:, None, :]
@@ -188,10 +205,30 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance)
     return w.detach(), p.detach(), R.detach(), energy, steps
 
 
+@torch.no_grad()
+def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep: int, n_points: int,
+                   rng: np.random.Generator, batch: int = 500):
+    """Score many random poses with a subset of the query points (no gradients) and keep the
+    ``keep`` lowest-energy ones as the optimiser's starts."""
+    pick = torch.as_tensor(rng.choice(len(q_centred), size=min(n_points, len(q_centred)), replace=False),
+                           device=q_centred.device)
+    q, t = q_centred[pick], target[pick]
+    energies = []
+    for i in range(0, len(rotations), batch):
+        R, p = rotations[i:i + batch], positions[i:i + batch]
+        energies.append(_energies(field_fn(q @ R.transpose(1, 2) + p[:, None, :]), t, kind))
+    order = torch.argsort(torch.cat(energies))[:keep]
+    return rotations[order], positions[order]
+
+
 def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
                         config: PoseOptimizerConfig | None = None) -> PoseResult:
     """Pose of the query frame on ``cloud_world`` that best matches ``target`` descriptors."""
-    cfg = (config or PoseOptimizerConfig()).validate()
+    with _frozen(model):
+        return _optimise(model, cloud_world, query_points, target, (config or PoseOptimizerConfig()).validate())
+
+
+def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig) -> PoseResult:
     t0 = time.perf_counter()
     cloud = _check_cloud(cloud_world, "cloud_world")
     query_points = np.asarray(query_points, dtype=np.float64)
@@ -210,25 +247,31 @@ def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray
     q_centred = torch.as_tensor(query_points - c_q, **f32)
     target_t = torch.as_tensor(target_np, **f32)
 
-    R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(cfg.n_init)]), **f32)
-    offsets = np.zeros((cfg.n_init, 3))
+    n_starts = max(cfg.n_init, cfg.coarse_candidates)
+    R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(n_starts)]), **f32)
+    offsets = np.zeros((n_starts, 3))
     if cfg.random_translation:
-        offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(cfg.n_init, 3))
+        offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(n_starts, 3))
     p0 = torch.as_tensor(centre + offsets, **f32)
-    w0 = torch.zeros((cfg.n_init, 3), **f32)
 
     def network_field(X: torch.Tensor) -> torch.Tensor:
         return model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
 
     if cfg.field == "network":
-        w, p, R, energy, steps = _run(network_field, q_centred, R0, w0, p0, target_t, cfg.energy,
-                                      cfg.iterations, cfg.lr, cfg.tolerance)
+        field_fn = network_field
     else:
         reach = float(np.linalg.norm(query_points - c_q, axis=1).max())
         lo = cloud.min(axis=0) - reach - cfg.cache_margin_m
         hi = cloud.max(axis=0) + reach + cfg.cache_margin_m
-        cached = _CachedField(model, latent, lo, hi, cfg.cache_resolution)
-        w, p, R, energy, steps = _run(cached, q_centred, R0, w0, p0, target_t, cfg.energy,
+        field_fn = GridField(model, latent, lo, hi, cfg.cache_resolution)
+    if n_starts > cfg.n_init:
+        R0, p0 = _coarse_starts(field_fn, q_centred, target_t, cfg.energy, R0, p0, cfg.n_init, cfg.coarse_points, rng)
+    w0 = torch.zeros((cfg.n_init, 3), **f32)
+    if cfg.field == "network":
+        w, p, R, energy, steps = _run(network_field, q_centred, R0, w0, p0, target_t, cfg.energy,
+                                      cfg.iterations, cfg.lr, cfg.tolerance)
+    else:
+        w, p, R, energy, steps = _run(field_fn, q_centred, R0, w0, p0, target_t, cfg.energy,
                                       cfg.iterations, cfg.lr, cfg.tolerance)
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:

@@ -33,14 +33,20 @@ TASK_ENERGY = {
 }
 """Energy per task and pose kind, as the reference configs set it (spec §3.2, §9.6)."""
 
+QUERY_POINTS = {"lndf": 1000, "ndf": 500}
+"""Query points per set: L-NDF's 1000; NDF's reference query sets have 500 (spec §3.6, §4.3)."""
+
 
 def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> PoseOptimizerConfig:
-    """L-NDF: 20 initialisations with random translation and the task's energy; NDF: 10 without
-    random translation, L1 (spec §4.3)."""
+    """L-NDF: random translation and the task's energy; NDF: starts at the cloud mean, L1, the
+    network at every step (spec §4.3). Both get our coarse start (10 starts) and 200 steps
+    (``PoseOptimizerConfig.reference()`` for the reference's loop); NDF scores 500 coarse
+    candidates rather than 2000, as its network costs ~15x more per point."""
     if method == "lndf":
         cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind])
     elif method == "ndf":
-        cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network")
+        cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network",
+                                  coarse_candidates=500)
     else:
         raise ParameterError(f"no descriptor optimiser for method {method!r}")
     return replace(cfg, **overrides)
@@ -59,6 +65,8 @@ class Prediction:
     energies: np.ndarray
     seconds: float
     T_world_motion: np.ndarray | None = None
+    iterations: int = 0
+    """Optimiser steps taken (0 for Geom)."""
 
     @property
     def T_world_tcp(self) -> np.ndarray:
@@ -74,7 +82,7 @@ class Transferer:
     ``T_world_tcp_grasp`` and, for placing tasks, ``T_world_obj_place``."""
 
     def __init__(self, task: str, demos: Sequence, method: Method = "lndf", model=None, *,
-                 n_query: int = 1000, seed: int = 0, optimizer_overrides: dict | None = None,
+                 n_query: int | None = None, seed: int = 0, optimizer_overrides: dict | None = None,
                  geom_config: GeomConfig | None = None):
         spec = get_task(task)
         if method not in METHODS:
@@ -87,6 +95,7 @@ class Transferer:
         self.task, self.method, self.seed = task, method, seed
         self.overrides = optimizer_overrides or {}
         self.geom_config = geom_config or GeomConfig(seed=seed)
+        n_query = n_query or QUERY_POINTS.get(method, 1000)
         self.sets: dict[str, QuerySet] = {"grasp": grasp_query_set(task, n_query, seed)}
         if spec.has_place:
             missing = [i for i, d in enumerate(demos) if d.T_world_obj_place is None]
@@ -128,7 +137,8 @@ class Transferer:
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
             res = optimise_query_pose(self.model, cloud_world, qs.points, self.targets[kind], cfg)
-            pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds)
+            pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
+                              iterations=res.iterations)
         if kind == "place":
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
