@@ -41,24 +41,38 @@ def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom,
     calls = []
     real = runner.run_trial
     monkeypatch.setattr(runner, "run_trial", lambda spec, t: calls.append(spec.trial) or real(spec, t))
-    cfg = dict(task="bottle_shelf", method="geom", pose="upright", out=tmp_path / "ev", test_class="bottle",
+    ev = tmp_path / "suite" / "upright" / "geom" / "bottle_shelf__bottle"  # the --suite layout
+    cfg = dict(task="bottle_shelf", method="geom", pose="upright", out=ev, test_class="bottle",
                demos=bottle_demos, workers=1, seed=3)
     first = evaluate(EvalConfig(trials=2, **cfg), progress=False)
     assert first["trials"] == 2 and calls == [0, 1]
-    with open(tmp_path / "ev" / "trials.jsonl", "a") as f:
+    with open(ev / "trials.jsonl", "a") as f:
         f.write('{"trial": 2, "task": "bottle_sh')  # a line cut short by an interruption
     second = evaluate(EvalConfig(trials=3, **cfg), progress=False)
     assert calls == [0, 1, 2], "only the missing trial ran"
     assert second["trials"] == 3
     for key in ("grasp", "place", "overall"):
         assert 0.0 <= second[key] <= 1.0
-    records = [json.loads(line) for line in (tmp_path / "ev" / "trials.jsonl").read_text().splitlines()[-1:]]
+    records = [json.loads(line) for line in (ev / "trials.jsonl").read_text().splitlines()[-1:]]
     assert records[0]["object"]["category"] == "bottle" and "reason" in records[0]["grasp"]
-    table = (tmp_path / "ev" / "table.md").read_text()
+    table = (ev / "table.md").read_text()
     assert "Bottle→Bottle" in table and "(0.675)" in table, "paper's Geom grasp number beside ours"
-    assert (tmp_path / "ev" / "bars.png").stat().st_size > 1000
+    assert (ev / "bars.png").stat().st_size > 1000
     with pytest.raises(ParameterError, match="other settings"):
         evaluate(EvalConfig(trials=3, **{**cfg, "seed": 4}), progress=False)
+
+    # The suite's report gathers finished columns without running anything.
+    from lndf.evaluation.commands import Eval
+
+    calls.clear()
+    Eval(out=tmp_path / "suite", suite="table1", report_only=True, methods=("geom",), poses=("upright",), trials=3).run()
+    assert calls == []
+    gathered = json.loads((tmp_path / "suite" / "table1.json").read_text())
+    assert [(s["task"], s["test_class"], s["trials"]) for s in gathered] == [("bottle_shelf", "bottle", 3)]
+    assert gathered[0]["overall"] == second["overall"]
+    assert (tmp_path / "suite" / "table1_upright.png").stat().st_size > 1000
+    with pytest.raises(ParameterError, match="no finished trials"):
+        Eval(out=tmp_path / "empty", suite="table1", report_only=True, methods=("geom",), poses=("upright",)).run()
 
 
 def test_table_renders_the_papers_layout():

@@ -48,11 +48,13 @@ class Eval:
     """With --suite: methods to run."""
     poses: tuple[PoseName, ...] = ("upright", "arbitrary")
     """With --suite: pose kinds to run."""
+    report_only: bool = False
+    """With --suite: run nothing; gather the finished trials under --out into the tables and plot."""
 
     def run(self) -> int:
         from lndf.errors import ParameterError
         from lndf.evaluation.paper import COLUMNS, render_table
-        from lndf.evaluation.runner import EvalConfig, evaluate
+        from lndf.evaluation.runner import EvalConfig, evaluate, gather, plot_table1
 
         if self.suite is None:
             if self.task is None:
@@ -65,11 +67,18 @@ class Eval:
         for pose in self.poses:
             for method in self.methods:
                 for task, cls, label in COLUMNS:
-                    out = self.out / pose / method / f"{task}__{cls}"
-                    summaries.append(evaluate(EvalConfig(task, method, pose, self.trials, out, cls, None, self.demos,
-                                                         self.checkpoint, self.workers, self.seed)))
+                    cfg = EvalConfig(task, method, pose, self.trials, self.out / pose / method / f"{task}__{cls}", cls,
+                                     None, self.demos, self.checkpoint, self.workers, self.seed)
+                    summary = gather(cfg) if self.report_only else evaluate(cfg)
+                    if summary is not None:
+                        summaries.append(summary)
+        if not summaries:
+            raise ParameterError(f"{self.out}: no finished trials to report")
         table = render_table(summaries, poses=self.poses, methods=self.methods)
+        self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "table1.md").write_text(table + "\n")
         (self.out / "table1.json").write_text(json.dumps(summaries, indent=1))
+        for pose in self.poses:
+            plot_table1(summaries, pose, self.methods, self.out / f"table1_{pose}.png")
         print(table)
         return 0

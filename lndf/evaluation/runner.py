@@ -21,7 +21,8 @@ from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import paper_value, render_table
 from lndf.evaluation.trial import TrialSpec, run_trial
 
-__all__ = ["EvalConfig", "evaluate", "load_task_demos", "make_transferer", "summarise", "write_report"]
+__all__ = ["EvalConfig", "evaluate", "gather", "load_task_demos", "make_transferer", "plot_table1", "summarise",
+           "write_report"]
 
 
 @dataclass(frozen=True)
@@ -179,6 +180,50 @@ def _bar_chart(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_table1(summaries: list[dict], pose: str, methods, path: Path) -> None:
+    """Overall success per Table I column, one bar per method, the paper's values as ticks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value
+
+    index = {(s["method"], s["task"], s["test_class"]): s for s in summaries if s["pose"] == pose}
+    fig, ax = plt.subplots(figsize=(12, 3.8))
+    width = 0.8 / max(len(methods), 1)
+    for m, method in enumerate(methods):
+        xs = [i + (m - (len(methods) - 1) / 2) * width for i in range(len(COLUMNS))]
+        ours = [index.get((method, t, c), {}).get("overall") for t, c, _ in COLUMNS]
+        paper = [paper_value(pose, method, "O", t, c) for t, c, _ in COLUMNS]
+        bars = ax.bar(xs, [o or 0 for o in ours], width=width, label=f"{METHOD_LABELS[method]} (ours)")
+        colour = bars.patches[0].get_facecolor()
+        ax.scatter(xs, paper, marker="_", s=160, color=colour, linewidths=2,
+                   label=f"{METHOD_LABELS[method]} (paper)")
+        for x, o, (t, c, _) in zip(xs, ours, COLUMNS):
+            n = index.get((method, t, c), {}).get("trials")
+            if o is None:
+                ax.text(x, 0.01, "·", ha="center", fontsize=8)
+            elif n:
+                ax.text(x, (o or 0) + 0.01, str(n), ha="center", fontsize=5, rotation=90)
+    ax.set_xticks(range(len(COLUMNS)), [label for _, _, label in COLUMNS], rotation=30, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.08)
+    ax.set_ylabel("overall success")
+    ax.set_title(f"Table I, {pose} pose: bars ours (trial counts on top), ticks the paper", fontsize=9)
+    ax.legend(fontsize=7, ncol=2 * len(methods), loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def gather(cfg: EvalConfig) -> dict | None:
+    """The summary of the trials already in ``cfg.out`` (None if there are none); runs nothing."""
+    records = _read_records(Path(cfg.out) / "trials.jsonl")
+    if not records:
+        return None
+    return summarise(cfg, [records[i] for i in sorted(records) if i < cfg.trials])
+
+
 def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(text)
@@ -195,6 +240,25 @@ def write_report(cfg: EvalConfig, records: list[dict]) -> dict:
     return summary
 
 
+def _method_settings(cfg: EvalConfig) -> dict:
+    """What a trial's outcome depends on besides the config: the network's weights (a content
+    hash) and the transfer settings, so a resumed run never mixes two models or two settings."""
+    import hashlib
+
+    from lndf.tasks import get_task
+    from lndf.transfer.geom import GeomConfig
+    from lndf.transfer.transfer import optimizer_config_for
+
+    if cfg.method == "geom":
+        return {"geom": asdict(GeomConfig())}
+    from lndf.model import default_checkpoint_path
+
+    ckpt = Path(cfg.checkpoint) if cfg.checkpoint is not None else default_checkpoint_path(cfg.method)
+    kinds = ("grasp", "place") if get_task(cfg.task).has_place else ("grasp",)
+    return {"checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16],
+            **{kind: asdict(optimizer_config_for(cfg.method, cfg.task, kind)) for kind in kinds}}
+
+
 def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     """Run (or resume) the evaluation described by ``cfg``; returns the summary."""
     from tqdm import tqdm
@@ -204,6 +268,7 @@ def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
     cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in ("out", "workers", "trials")}
+    cfg_json["method_settings"] = _method_settings(cfg)
     if config_path.exists() and json.loads(config_path.read_text()) != cfg_json:
         raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
     _atomic_write(config_path, json.dumps(cfg_json, indent=1))
