@@ -14,13 +14,15 @@ import statistics
 import time
 
 SETTINGS = {
-    "reference": dict(n_init=20, iterations=500, tolerance=0.0, coarse_candidates=0),
+    "reference": dict(n_init=20, iterations=500, tolerance=0.0, coarse_candidates=0, loop_points=0),
     "early_stop": dict(n_init=20, iterations=500, tolerance=1e-4, coarse_candidates=0),
     "coarse": dict(n_init=20, iterations=500, tolerance=1e-4, coarse_candidates=2000),
     "coarse_200": dict(n_init=20, iterations=200, tolerance=1e-4, coarse_candidates=2000),
     "coarse_100": dict(n_init=20, iterations=100, tolerance=1e-4, coarse_candidates=2000),
     "coarse_50": dict(n_init=20, iterations=50, tolerance=1e-4, coarse_candidates=2000),
     "coarse_200_m10": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000),
+    "coarse_200_m10_q500": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, loop_points=500),
+    "coarse_200_m10_q300": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, loop_points=300),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults."""
 

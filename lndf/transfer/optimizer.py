@@ -75,6 +75,9 @@ class PoseOptimizerConfig:
     0: ``n_init`` plain random starts, as the reference."""
     coarse_points: int = 200
     """Query points used to score the coarse candidates."""
+    loop_points: int = 0
+    """Query points (a fixed random subset) used in the main loop; 0: all. The network
+    refinement and the final energies always use all."""
     seed: int = 0
 
     @classmethod
@@ -89,8 +92,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
         if self.field not in ("cached", "network"):
             raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
-        if self.coarse_candidates < 0 or self.coarse_points < 1:
-            raise ParameterError("coarse_candidates must be >= 0 and coarse_points >= 1")
+        if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0:
+            raise ParameterError("coarse_candidates and loop_points must be >= 0 and coarse_points >= 1")
         if not 8 <= self.cache_resolution <= 160:
             raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
         return self
@@ -271,8 +274,14 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         w, p, R, energy, steps = _run(network_field, q_centred, R0, w0, p0, target_t, cfg.energy,
                                       cfg.iterations, cfg.lr, cfg.tolerance)
     else:
-        w, p, R, energy, steps = _run(field_fn, q_centred, R0, w0, p0, target_t, cfg.energy,
-                                      cfg.iterations, cfg.lr, cfg.tolerance)
+        loop = slice(None)
+        if 0 < cfg.loop_points < len(q_centred):
+            loop = torch.as_tensor(rng.choice(len(q_centred), size=cfg.loop_points, replace=False), device=device)
+        w, p, _, _, steps = _run(field_fn, q_centred[loop], R0, w0, p0, target_t[loop], cfg.energy,
+                                 cfg.iterations, cfg.lr, cfg.tolerance)
+        with torch.no_grad():
+            R = _so3_exp(w) @ R0
+            energy = _energies(field_fn(q_centred @ R.transpose(1, 2) + p[:, None, :]), target_t, cfg.energy)
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:
             top = torch.argsort(energy)[:k]

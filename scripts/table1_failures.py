@@ -1,0 +1,62 @@
+"""Why the Table I trials failed: per column, the grasp and place failure reasons, the lax
+(reference-style) place rate beside our strict one, and the median pose error to the nearest
+oracle grasp / placement of the failed trials. Reads the suite's output folder.
+
+    .venv/bin/python scripts/table1_failures.py runs/table1 > docs/table1/failures.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from collections import Counter
+from pathlib import Path
+
+from lndf.evaluation.paper import COLUMNS, METHOD_LABELS
+
+
+def _median_error(records: list[dict], key: str) -> str:
+    errs = [r[key]["error_to_oracle"] for r in records
+            if key in r and not r[key].get("success") and "error_to_oracle" in r[key]]
+    if not errs:
+        return "–"
+    return f"{statistics.median(e['mm'] for e in errs):.0f} mm / {statistics.median(e['deg'] for e in errs):.0f}°"
+
+
+def _reasons(records: list[dict], key: str) -> str:
+    counts = Counter(r[key]["reason"] for r in records if key in r and not r[key].get("success"))
+    return ", ".join(f"{reason} {n}" for reason, n in counts.most_common()) or "–"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("root", type=Path)
+    args = parser.parse_args()
+    for pose in ("upright", "arbitrary"):
+        rows = []
+        for method in ("lndf", "ndf", "geom"):
+            for task, cls, label in COLUMNS:
+                path = args.root / pose / method / f"{task}__{cls}" / "trials.jsonl"
+                if not path.exists():
+                    continue
+                records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+                if not records:
+                    continue
+                n = len(records)
+                has_place = any("place" in r for r in records)
+                lax = (f"{sum(bool(r.get('place', {}).get('success_lax')) for r in records) / n:.2f}"
+                       if has_place else "–")
+                rows.append(f"| {METHOD_LABELS[method]} | {label} | {n} | {_reasons(records, 'grasp')} | "
+                            f"{_median_error(records, 'grasp')} | {_reasons(records, 'place') if has_place else '–'} | "
+                            f"{_median_error(records, 'place') if has_place else '–'} | {lax} |")
+        if rows:
+            print(f"### {pose.capitalize()} pose\n")
+            print("| method | column | trials | grasp failures | grasp error of failures (median) | "
+                  "place failures | place error of failures (median) | place, lax criterion |")
+            print("|---|---|---|---|---|---|---|---|")
+            print("\n".join(rows) + "\n")
+
+
+if __name__ == "__main__":
+    main()
