@@ -3,12 +3,13 @@ object so that the descriptors there match the demos'.
 
 All ``M`` initialisations are optimised together in one tensor. Two ways to evaluate the field:
 
-- ``field="network"``: the network at every step (what the reference does; ~150 ms a step here).
+- ``field="network"``: the network at every step (what the reference does; 48-65 ms a step for
+  20 x 1000 points with the shipped L-NDF, ``scripts/bench_transfer.py``).
 - ``field="cached"`` (default): the descriptor field of the observed cloud is a fixed function of
   position, so it is sampled once on a grid around the cloud and trilinearly interpolated during
   the optimisation (``lndf.transfer.grid_field``); the best few candidates are then refined on the
-  true network. The grid pass is one batched forward (no gradients); each step afterwards is a
-  gather of 8 grid corners per point with an analytic gradient.
+  true network. The grid pass is one batched forward (no gradients); each step afterwards reads
+  8 grid corners per point as one sparse product, with an analytic gradient (14-30 ms).
 
 Either way the network's weights are frozen while it runs, so backward passes compute gradients
 for the poses only.
@@ -76,8 +77,8 @@ class PoseOptimizerConfig:
     coarse_points: int = 200
     """Query points used to score the coarse candidates."""
     loop_points: int = 0
-    """Query points (a fixed random subset) used in the main loop; 0: all. The network
-    refinement and the final energies always use all."""
+    """Query points (a fixed random subset) used in the main loop; 0: all. The ranking
+    energies and the network refinement always use all."""
     seed: int = 0
 
     @classmethod
@@ -201,11 +202,14 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
             if (best_history[0] - best).max() < tolerance:
                 break
             best_history.pop(0)
-    with torch.no_grad():
-        R = _so3_exp(w) @ R0
-        X = q_centred @ R.transpose(1, 2) + p[:, None, :]
-        energy = _energies(field_fn(X), target, kind)
-    return w.detach(), p.detach(), R.detach(), energy, steps
+    R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind)
+    return w.detach(), p.detach(), R, energy, steps
+
+
+@torch.no_grad()
+def _pose_energies(field_fn, q_centred, R0, w, p, target, kind):
+    R = _so3_exp(w) @ R0
+    return R, _energies(field_fn(q_centred @ R.transpose(1, 2) + p[:, None, :]), target, kind)
 
 
 @torch.no_grad()
@@ -270,18 +274,14 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     if n_starts > cfg.n_init:
         R0, p0 = _coarse_starts(field_fn, q_centred, target_t, cfg.energy, R0, p0, cfg.n_init, cfg.coarse_points, rng)
     w0 = torch.zeros((cfg.n_init, 3), **f32)
-    if cfg.field == "network":
-        w, p, R, energy, steps = _run(network_field, q_centred, R0, w0, p0, target_t, cfg.energy,
-                                      cfg.iterations, cfg.lr, cfg.tolerance)
-    else:
-        loop = slice(None)
-        if 0 < cfg.loop_points < len(q_centred):
-            loop = torch.as_tensor(rng.choice(len(q_centred), size=cfg.loop_points, replace=False), device=device)
-        w, p, _, _, steps = _run(field_fn, q_centred[loop], R0, w0, p0, target_t[loop], cfg.energy,
-                                 cfg.iterations, cfg.lr, cfg.tolerance)
-        with torch.no_grad():
-            R = _so3_exp(w) @ R0
-            energy = _energies(field_fn(q_centred @ R.transpose(1, 2) + p[:, None, :]), target_t, cfg.energy)
+    loop = slice(None)
+    if 0 < cfg.loop_points < len(q_centred):
+        loop = torch.as_tensor(rng.choice(len(q_centred), size=cfg.loop_points, replace=False), device=device)
+    w, p, R, energy, steps = _run(field_fn, q_centred[loop], R0, w0, p0, target_t[loop], cfg.energy,
+                                  cfg.iterations, cfg.lr, cfg.tolerance)
+    if isinstance(loop, torch.Tensor):
+        R, energy = _pose_energies(field_fn, q_centred, R0, w, p, target_t, cfg.energy)
+    if cfg.field == "cached":
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:
             top = torch.argsort(energy)[:k]
