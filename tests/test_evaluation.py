@@ -48,6 +48,9 @@ def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom,
     assert first["trials"] == 2 and calls == [0, 1]
     with open(ev / "trials.jsonl", "a") as f:
         f.write('{"trial": 2, "task": "bottle_sh')  # a line cut short by an interruption
+    stored = json.loads((ev / "config.json").read_text())
+    del stored["method_settings"]["geom"]["ransac_confidence"]  # as if written before that setting existed
+    (ev / "config.json").write_text(json.dumps(stored))
     second = evaluate(EvalConfig(trials=3, **cfg), progress=False)
     assert calls == [0, 1, 2], "only the missing trial ran"
     assert second["trials"] == 3

@@ -259,6 +259,26 @@ def _method_settings(cfg: EvalConfig) -> dict:
             **{kind: asdict(optimizer_config_for(cfg.method, cfg.task, kind)) for kind in kinds}}
 
 
+def _same_settings(stored: dict, current: dict) -> bool:
+    """Equal, except that a transfer setting added after ``stored`` was written counts as equal
+    while it has its default value (new settings default to the old behaviour)."""
+    from dataclasses import fields
+
+    from lndf.transfer.geom import GeomConfig
+    from lndf.transfer.optimizer import PoseOptimizerConfig
+
+    defaults = {f.name: f.default for cls in (PoseOptimizerConfig, GeomConfig) for f in fields(cls)}
+
+    def filled(old, new):
+        if not (isinstance(old, dict) and isinstance(new, dict)):
+            return old
+        out = {k: filled(v, new.get(k)) for k, v in old.items()}
+        out.update({k: v for k, v in new.items() if k not in old and k in defaults and defaults[k] == v})
+        return out
+
+    return filled(stored, current) == current
+
+
 def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     """Run (or resume) the evaluation described by ``cfg``; returns the summary."""
     from tqdm import tqdm
@@ -269,7 +289,7 @@ def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     config_path = out / "config.json"
     cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in ("out", "workers", "trials")}
     cfg_json["method_settings"] = _method_settings(cfg)
-    if config_path.exists() and json.loads(config_path.read_text()) != cfg_json:
+    if config_path.exists() and not _same_settings(json.loads(config_path.read_text()), cfg_json):
         raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
     _atomic_write(config_path, json.dumps(cfg_json, indent=1))
     log_path = out / "trials.jsonl"
