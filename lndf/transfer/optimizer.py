@@ -179,6 +179,11 @@ def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tens
     return -F.cosine_similarity(desc, target.expand_as(desc), dim=-1).mean(-1)
 
 
+def _posed(q: torch.Tensor, R: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+    """Query points (Q, 3) under each pose: (M, Q, 3)."""
+    return q @ R.transpose(1, 2) + p[:, None, :]
+
+
 def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25):
     """Adam on (w, p). Stops early once no initialisation has lowered its best energy by more
     than ``tolerance`` over the last ``patience`` steps."""
@@ -189,9 +194,7 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
     best = None
     steps = 0
     for steps in range(1, iterations + 1):
-        R = _so3_exp(w) @ R0
-        X = q_centred @ R.transpose(1, 2) + p[:, None, :]
-        energy = _energies(field_fn(X), target, kind)
+        energy = _energies(field_fn(_posed(q_centred, _so3_exp(w) @ R0, p)), target, kind)
         opt.zero_grad(set_to_none=True)
         energy.sum().backward()
         opt.step()
@@ -209,7 +212,7 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
 @torch.no_grad()
 def _pose_energies(field_fn, q_centred, R0, w, p, target, kind):
     R = _so3_exp(w) @ R0
-    return R, _energies(field_fn(q_centred @ R.transpose(1, 2) + p[:, None, :]), target, kind)
+    return R, _energies(field_fn(_posed(q_centred, R, p)), target, kind)
 
 
 @torch.no_grad()
@@ -223,7 +226,7 @@ def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep
     energies = []
     for i in range(0, len(rotations), batch):
         R, p = rotations[i:i + batch], positions[i:i + batch]
-        energies.append(_energies(field_fn(q @ R.transpose(1, 2) + p[:, None, :]), t, kind))
+        energies.append(_energies(field_fn(_posed(q, R, p)), t, kind))
     order = torch.argsort(torch.cat(energies))[:keep]
     return rotations[order], positions[order]
 
