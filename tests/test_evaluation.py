@@ -122,3 +122,34 @@ def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_de
     assert len(demos) == report.kept
     assert all(d.trajectory.success and d.info["source"] == "transfer" for d in demos)
     assert all(d.object_ref["category"] == "bottle" and d.object_ref["seed"] >= 1_000_000 for d in demos)
+
+
+def test_geom_grasp_and_placement_overlay_the_chosen_demo(bottle_demos):
+    """One registration per demo serves both poses. Seen from the predicted gripper frame, the
+    test cloud lies on the chosen demo's cloud seen from its gripper; moved by the predicted
+    placement, it lies on the demo's placed cloud (the frames compose correctly). A bottle's
+    partial cloud fits itself turned about its axis, so the check is the overlay, not the motion."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    from lndf.geometry import invert_T, make_T, random_rotation, transform_points
+    from lndf.transfer.geom import GeomConfig
+    from lndf.transfer.transfer import Transferer
+
+    demos = runner.load_task_demos("bottle_shelf", bottle_demos)
+    transferer = Transferer("bottle_shelf", demos, "geom", geom_config=GeomConfig(ransac_max_iterations=50_000))
+    T = make_T(random_rotation(np.random.default_rng(3)), [0.05, -0.03, 0.02])
+    cloud = transform_points(T, demos[1].cloud_world)
+    grasp, place = transferer.grasp(cloud, seed=0), transferer.place(cloud, seed=1)
+    assert place.energy == grasp.energy, "the placement reuses the grasp's registration"
+    best = transferer._geom_last[1].demo_index
+    demo = demos[best]
+
+    def median_gap_m(a, b):
+        return float(np.median(cKDTree(b).query(a)[0]))
+
+    in_tcp = transform_points(invert_T(grasp.T_world_tcp), cloud)
+    assert median_gap_m(in_tcp, transform_points(invert_T(demo.T_world_tcp_grasp), demo.cloud_world)) < 0.004
+    placed = transform_points(place.T_world_motion, cloud)
+    assert median_gap_m(placed, transform_points(transferer.demo_motions[best], demo.cloud_world)) < 0.004
+    assert np.allclose(place.T_world_query, invert_T(place.T_world_motion) @ transferer.sets["place"].T_world_frame)

@@ -10,7 +10,7 @@ from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, random_rotation, rotation_angle_deg, transform_points
 from lndf.model import NDFConfig, NDFNet
 from lndf.objects.families import make_object
-from lndf.transfer.geom import geom_transfer
+from lndf.transfer.geom import prepare, register_to_demos
 from lndf.transfer.optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose
 from lndf.transfer.query_points import grasp_query_set, place_query_set
 
@@ -100,10 +100,11 @@ def test_geom_recovers_a_known_transform(mug_cloud):
     _, cloud = mug_cloud
     T = make_T(random_rotation(np.random.default_rng(4)), [0.1, -0.2, 0.3])
     decoy = np.asarray(make_object("bowl", 1_000_002).mesh.sample(1500, seed=5))
-    T_world_query, res = geom_transfer(transform_points(T, cloud), [decoy, cloud])
+    res = register_to_demos(transform_points(T, cloud), [prepare(decoy), prepare(cloud)])
     assert res.demo_index == 1, "best-fitting demo wins"
-    assert np.linalg.norm(T_world_query[:3, 3] - T[:3, 3]) < 0.005
-    assert rotation_angle_deg(T_world_query[:3, :3], T[:3, :3]) < 5.0
+    T_test_demo = invert_T(res.T_demo_test)
+    assert np.linalg.norm(T_test_demo[:3, 3] - T[:3, 3]) < 0.005
+    assert rotation_angle_deg(T_test_demo[:3, :3], T[:3, :3]) < 5.0
 
 
 def test_query_sets():

@@ -250,7 +250,8 @@ def _method_settings(cfg: EvalConfig) -> dict:
     from lndf.transfer.transfer import optimizer_config_for
 
     if cfg.method == "geom":
-        return {"geom": asdict(GeomConfig())}
+        # Records made when grasp and placement were registered separately (before 2026-12-12) differ.
+        return {"geom": asdict(GeomConfig()), "registration": "once per demo, shared by grasp and place"}
     from lndf.model import default_checkpoint_path
 
     ckpt = Path(cfg.checkpoint) if cfg.checkpoint is not None else default_checkpoint_path(cfg.method)

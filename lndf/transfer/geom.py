@@ -1,19 +1,23 @@
 """The Geom baseline (spec §5): register the test cloud to each demo's cloud with FPFH features,
 RANSAC and point-to-plane ICP (Open3D's registration pipeline), keep the best-fitting demo, and
 carry its grasp or placement over. All Open3D calls live in this module.
+
+The reference registers twice per demo, once to the demo cloud in the gripper frame (grasp) and
+once in the fixture frame (placement). The two targets differ by a rigid motion that FPFH and
+RANSAC do not see, so we register once per demo, in the world frame of the demo, and compose the
+demo's grasp and placement with that one registration: half the RANSAC time, the same estimator.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from lndf.errors import ParameterError
-from lndf.geometry import invert_T
 
-__all__ = ["GeomConfig", "GeomResult", "register", "geom_transfer"]
+__all__ = ["GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register", "register_to_demos"]
 
 
 @dataclass(frozen=True)
@@ -35,13 +39,22 @@ class GeomConfig:
 
 @dataclass
 class GeomResult:
-    """``T_target_source`` maps the test cloud onto the best demo's cloud."""
+    """``T_demo_test`` maps the test cloud onto the best demo's cloud (both in world frames)."""
 
-    T_target_source: np.ndarray
+    T_demo_test: np.ndarray
     fitness: float
     inlier_rmse_m: float
     demo_index: int
     fitnesses: np.ndarray
+
+
+@dataclass
+class PreparedCloud:
+    """A cloud with its normals, its voxel-downsampled copy and that copy's FPFH features."""
+
+    full: Any
+    down: Any
+    fpfh: Any
 
 
 def _o3d():
@@ -51,49 +64,52 @@ def _o3d():
     return o3d
 
 
-def _prepare(cloud: np.ndarray, cfg: GeomConfig):
+def prepare(cloud: np.ndarray, config: GeomConfig | None = None) -> PreparedCloud:
+    """Normals, 5 mm voxel downsampling and FPFH, as the reference prepares demo and test clouds."""
+    cfg = config or GeomConfig()
+    cloud = np.array(cloud, dtype=np.float64)  # a copy: Open3D refuses read-only buffers
+    if cloud.ndim != 2 or cloud.shape[1] != 3 or len(cloud) < 20:
+        raise ParameterError(f"a Geom cloud must be (N, 3) with N >= 20, got {cloud.shape}")
     o3d = _o3d()
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(cloud, dtype=np.float64)))
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
     search = o3d.geometry.KDTreeSearchParamHybrid(radius=cfg.normal_radius_m, max_nn=cfg.normal_max_nn)
     pcd.estimate_normals(search)
     down = pcd.voxel_down_sample(cfg.voxel_m)
     down.estimate_normals(search)
     fpfh = o3d.pipelines.registration.compute_fpfh_feature(
         down, o3d.geometry.KDTreeSearchParamHybrid(radius=cfg.fpfh_radius_m, max_nn=cfg.fpfh_max_nn))
-    return pcd, down, fpfh
+    return PreparedCloud(pcd, down, fpfh)
 
 
-def register(source: np.ndarray, target: np.ndarray, config: GeomConfig | None = None):
-    """FPFH + RANSAC + point-to-plane ICP; returns (T_target_source, fitness, inlier_rmse)."""
-    cfg = config or GeomConfig()
-    o3d = _o3d()
-    reg = o3d.pipelines.registration
-    o3d.utility.random.seed(cfg.seed)
-    src_full, src_down, src_fpfh = _prepare(source, cfg)
-    _, tgt_down, tgt_fpfh = _prepare(target, cfg)
+def _register(source: PreparedCloud, target: PreparedCloud, cfg: GeomConfig) -> tuple[np.ndarray, float, float]:
+    reg = _o3d().pipelines.registration
     ransac = reg.registration_ransac_based_on_feature_matching(
-        src_down, tgt_down, src_fpfh, tgt_fpfh, True, cfg.ransac_distance_m,
+        source.down, target.down, source.fpfh, target.fpfh, True, cfg.ransac_distance_m,
         reg.TransformationEstimationPointToPoint(False), 3,
         [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(cfg.ransac_distance_m)],
         reg.RANSACConvergenceCriteria(cfg.ransac_max_iterations, cfg.ransac_confidence))
-    icp = reg.registration_icp(src_full, tgt_down, cfg.icp_threshold_m, ransac.transformation,
+    icp = reg.registration_icp(source.full, target.down, cfg.icp_threshold_m, ransac.transformation,
                                reg.TransformationEstimationPointToPlane())
     result = icp if icp.fitness > 0 else ransac
     return np.asarray(result.transformation, dtype=np.float64), float(result.fitness), float(result.inlier_rmse)
 
 
-def geom_transfer(cloud_world: np.ndarray, demo_clouds_query: Sequence[np.ndarray],
-                  config: GeomConfig | None = None) -> tuple[np.ndarray, GeomResult]:
-    """Register ``cloud_world`` to each demo cloud expressed in the query frame (the TCP frame for
-    grasps, the fixture frame for placements); return ``T_world_query`` of the best fit (the
-    pose of the query frame in the world, as the descriptor optimiser returns it)."""
-    if len(demo_clouds_query) == 0:
+def register(source: np.ndarray, target: np.ndarray, config: GeomConfig | None = None):
+    """FPFH + RANSAC + point-to-plane ICP; returns (T_target_source, fitness, inlier_rmse)."""
+    cfg = config or GeomConfig()
+    _o3d().utility.random.seed(cfg.seed)
+    return _register(prepare(source, cfg), prepare(target, cfg), cfg)
+
+
+def register_to_demos(cloud: np.ndarray, demos: Sequence[PreparedCloud], config: GeomConfig | None = None) -> GeomResult:
+    """Register ``cloud`` to each prepared demo cloud (one RANSAC + ICP each); the best fitness wins."""
+    if len(demos) == 0:
         raise ParameterError("Geom transfer needs at least one demo cloud")
-    cloud_world = np.asarray(cloud_world, dtype=np.float64)
-    if cloud_world.ndim != 2 or cloud_world.shape[1] != 3 or len(cloud_world) < 20:
-        raise ParameterError(f"cloud_world must be (N, 3) with N >= 20, got {cloud_world.shape}")
-    fits = [register(cloud_world, demo, config) for demo in demo_clouds_query]
+    cfg = config or GeomConfig()
+    _o3d().utility.random.seed(cfg.seed)
+    source = prepare(cloud, cfg)
+    fits = [_register(source, demo, cfg) for demo in demos]
     fitness = np.array([f[1] for f in fits])
     best = int(np.argmax(fitness))
-    T_query_world, fit, rmse = fits[best]
-    return invert_T(T_query_world), GeomResult(T_query_world, fit, rmse, best, fitness)
+    T, fit, rmse = fits[best]
+    return GeomResult(T, fit, rmse, best, fitness)

@@ -7,6 +7,7 @@ optimiser settings, spec §3 and §4.3) and ``geom`` (registration, spec §5).
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass, replace
 from typing import Literal, Sequence
@@ -16,7 +17,7 @@ import numpy as np
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, transform_points
 from lndf.tasks import get_task
-from lndf.transfer.geom import GeomConfig, geom_transfer
+from lndf.transfer.geom import GeomConfig, GeomResult, prepare, register_to_demos
 from lndf.transfer.optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
 from lndf.transfer.query_points import QuerySet, grasp_query_set, place_query_set
 
@@ -102,18 +103,21 @@ class Transferer:
             if missing:
                 raise ParameterError(f"demos {missing} of task {task!r} have no placement")
             self.sets["place"] = place_query_set(task, n_query, seed)
+        self.demo_tcp_poses = [np.asarray(d.T_world_tcp_grasp, dtype=np.float64) for d in demos]
+        self.demo_motions = ([d.T_world_obj_place @ invert_T(d.T_world_obj_start) for d in demos] if spec.has_place else [])
+        """Per demo, the motion that carried the object from where it was observed to the fixture."""
         self.demo_clouds: dict[str, list[np.ndarray]] = {"grasp": [], "place": []}
         self.demo_queries: dict[str, list[np.ndarray]] = {"grasp": [], "place": []}
-        self.demo_tcp_poses = [np.asarray(d.T_world_tcp_grasp, dtype=np.float64) for d in demos]
-        for d in demos:
+        for i, d in enumerate(demos):
             self.demo_clouds["grasp"].append(np.asarray(d.cloud_world))
             self.demo_queries["grasp"].append(transform_points(d.T_world_tcp_grasp, self.sets["grasp"].points))
             if spec.has_place:
-                motion = d.T_world_obj_place @ invert_T(d.T_world_obj_start)
-                self.demo_clouds["place"].append(transform_points(motion, d.cloud_world))
+                self.demo_clouds["place"].append(transform_points(self.demo_motions[i], d.cloud_world))
                 self.demo_queries["place"].append(self.sets["place"].points_world)
         self.model = None
         self.targets: dict[str, np.ndarray] = {}
+        self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
+        self._geom_last: tuple[str, GeomResult] | None = None
         if method in ("lndf", "ndf"):
             if model is None:
                 from lndf.model import load_model
@@ -127,13 +131,14 @@ class Transferer:
         qs = self.sets[kind]
         if self.method == "geom":
             t0 = time.perf_counter()
-            # Demo clouds in the query frame: the TCP frame (grasp) or the fixture frame (place).
-            frames = ([invert_T(T) for T in self.demo_tcp_poses] if kind == "grasp"
-                      else [invert_T(qs.T_world_frame)] * len(self.demo_clouds[kind]))
-            demo_in_query = [transform_points(T, c) for T, c in zip(frames, self.demo_clouds[kind])]
-            T_world_query, res = geom_transfer(cloud_world, demo_in_query, replace(self.geom_config, seed=seed))
-            cands = np.stack([T_world_query])
-            pred = Prediction(kind, T_world_query, -res.fitness, cands, np.array([-res.fitness]), time.perf_counter() - t0)
+            res = self._geom_registration(cloud_world, seed)
+            T_test_demo = invert_T(res.T_demo_test)
+            if kind == "grasp":
+                T_world_query = T_test_demo @ self.demo_tcp_poses[res.demo_index]
+            else:  # the fixture frame, carried back from the demo's placement onto the test object
+                T_world_query = T_test_demo @ invert_T(self.demo_motions[res.demo_index]) @ qs.T_world_frame
+            pred = Prediction(kind, T_world_query, -res.fitness, T_world_query[None], np.array([-res.fitness]),
+                              time.perf_counter() - t0)
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
             res = optimise_query_pose(self.model, cloud_world, qs.points, self.targets[kind], cfg)
@@ -143,6 +148,15 @@ class Transferer:
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
         return pred
+
+    def _geom_registration(self, cloud_world: np.ndarray, seed: int) -> GeomResult:
+        """One registration per demo serves both the grasp and the placement of a cloud: the
+        last result is kept, keyed by the cloud's bytes (the placement reuses the grasp's seed)."""
+        cloud = np.ascontiguousarray(cloud_world, dtype=np.float64)
+        key = hashlib.sha1(cloud.tobytes()).hexdigest()
+        if self._geom_last is None or self._geom_last[0] != key:
+            self._geom_last = (key, register_to_demos(cloud, self._geom_demos, replace(self.geom_config, seed=seed)))
+        return self._geom_last[1]
 
     def grasp(self, cloud_world: np.ndarray, seed: int | None = None) -> Prediction:
         return self._predict("grasp", cloud_world, self.seed if seed is None else seed)
