@@ -43,6 +43,8 @@ def test_trilinear_gradient_matches_finite_differences():
     g = (torch.rand(40, 3, generator=torch.Generator().manual_seed(4), dtype=torch.float64) * (R - 1.2) + 0.1)
     g.requires_grad_(True)
     assert torch.autograd.gradcheck(lambda x: trilinear(values, x, R), (g,), eps=1e-6, atol=1e-6)
+    assert torch.autograd.gradcheck(lambda x: trilinear(values, x, R, unit=True), (g,), eps=1e-6, atol=1e-6)
+    assert torch.allclose(trilinear(values, g, R, unit=True), F.normalize(trilinear(values, g, R), dim=-1))
 
 
 class _LinearField:

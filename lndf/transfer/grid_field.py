@@ -4,15 +4,14 @@ analytic gradient to the query positions.
 Why not ``torch.nn.functional.grid_sample``: on the CPU its 3D backward is most of the transfer
 optimiser's step (it scatters a gradient into the whole volume although the volume is constant),
 and a channel-first volume makes every corner read a cache miss. Here the volume is stored
-channel-last and interpolation is a sparse matrix (8 weights per point) times the volume, which
-torch runs as one CSR matrix product; three more weight rows per point (the derivatives of the
-weights along x, y, z) give the field's spatial Jacobian in the same product, and the backward
-is a dot product with it. Measured in ``scripts/bench_transfer.py``.
+channel-last and each interpolated vector is a weighted sum of 8 volume rows, which
+``embedding_bag`` computes in one kernel (faster here than the CSR sparse product it replaced);
+three more weight rows per point (the derivatives of the weights along x, y, z) give the field's
+spatial Jacobian in the same call, and the backward is a dot product with it. Measured in
+``scripts/bench_transfer.py``.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import numpy as np
 import torch
@@ -26,10 +25,11 @@ _OFFSET_ZYX = ((0, 0, 0), (0, 0, 1), (0, 1, 0), (0, 1, 1), (1, 0, 0), (1, 0, 1),
 class _Trilinear(torch.autograd.Function):
     """values (V, D) on an R^3 grid (z-major, x fastest); g (N, 3) grid coordinates (x, y, z) in
     [0, R - 1] (clamped: outside the grid the field is the border value, with no gradient along
-    the axis that left it)."""
+    the axis that left it). With ``unit`` the interpolated vectors come back L2-normalised, the
+    normalisation's backward folded into this one (a third of a step's autograd time otherwise)."""
 
     @staticmethod
-    def forward(ctx, values: torch.Tensor, g: torch.Tensor, resolution: int) -> torch.Tensor:
+    def forward(ctx, values: torch.Tensor, g: torch.Tensor, resolution: int, unit: bool) -> torch.Tensor:
         R, N = resolution, len(g)
         inside = ((g >= 0) & (g <= R - 1)).to(values.dtype)
         gc = g.to(values.dtype).clamp(0, R - 1)
@@ -38,39 +38,49 @@ class _Trilinear(torch.autograd.Function):
         i0 = i0.long()
         base = (i0[:, 2] * R + i0[:, 1]) * R + i0[:, 0]
         offsets = torch.tensor([dz * R * R + dy * R + dx for dz, dy, dx in _OFFSET_ZYX], device=g.device)
-        cols = (base[:, None] + offsets).reshape(-1)
-        wx = torch.stack([1 - f[:, 0], f[:, 0]], -1)  # weights of offset 0 and 1 per axis, (N, 2)
-        wy = torch.stack([1 - f[:, 1], f[:, 1]], -1)
-        wz = torch.stack([1 - f[:, 2], f[:, 2]], -1)
-        rows = [wz[:, :, None, None] * wy[:, None, :, None] * wx[:, None, None, :]]
+        corners = base[:, None] + offsets  # (N, 8) rows of the volume each point reads
+        # Weights are built point-last ((..., N) contiguous), which broadcasts ~6x faster than
+        # point-first with its trailing size-2 axes, then turned to one row of 8 per bag.
+        fT = f.T.contiguous()
+        w = torch.stack([1 - fT, fT], 1)  # (3, 2, N): weights of offsets 0 and 1 along x, y, z
+        wx, wy, wz = w[0], w[1], w[2]
         with_grad = ctx.needs_input_grad[1]
         if with_grad:
-            d = torch.tensor([-1.0, 1.0], dtype=values.dtype, device=g.device).expand(N, 2)
-            rows += [wz[:, :, None, None] * wy[:, None, :, None] * d[:, None, None, :],
-                     wz[:, :, None, None] * d[:, None, :, None] * wx[:, None, None, :],
-                     d[:, :, None, None] * wy[:, None, :, None] * wx[:, None, None, :]]
-        n_rows = N * len(rows)
-        with warnings.catch_warnings():  # the CSR layout is built correct by construction
-            warnings.filterwarnings("ignore", message=".*[Ss]parse.*")
-            weights = torch.sparse_csr_tensor(
-                torch.arange(0, 8 * n_rows + 1, 8, device=g.device), cols.repeat(len(rows)),
-                torch.cat([r.reshape(-1) for r in rows]), size=(n_rows, values.shape[0]), check_invariants=False)
-            sampled = weights @ values  # (n_rows, D): value rows, then d/dx, d/dy, d/dz rows
+            # Four weight rows per point: the value, then its derivatives along x, y and z (that
+            # axis's weights replaced by d/df = (-1, 1)).
+            d = torch.tensor([-1.0, 1.0], dtype=values.dtype, device=g.device)[:, None].expand(2, N)
+            Z, Y, X = (torch.stack(rows) for rows in ((wz, wz, wz, d), (wy, wy, d, wy), (wx, d, wx, wx)))
+        else:
+            Z, Y, X = wz[None], wy[None], wx[None]
+        rows = len(Z)
+        weights = (Z[:, :, None, None] * Y[:, None, :, None] * X[:, None, None, :]).view(rows * 8, N).T.reshape(N * rows, 8)
+        if rows > 1:
+            corners = corners[:, None, :].expand(N, rows, 8).reshape(N * rows, 8)
+        # A weighted sum of 8 volume rows per output row: embedding_bag is torch's kernel for it.
+        sampled = torch.nn.functional.embedding_bag(corners, values, per_sample_weights=weights, mode="sum")
+        sampled = sampled.view(N, rows, -1)
+        out = sampled[:, 0]
+        norm = out.norm(dim=-1, keepdim=True).clamp_min(1e-12) if unit else None
+        if unit:
+            out = out / norm
+        ctx.unit = unit
         if with_grad:
-            ctx.save_for_backward(sampled[N:].view(3, N, -1), inside)
-        return sampled[:N]
+            ctx.save_for_backward(sampled[:, 1:], inside, out, norm if unit else out.new_empty(0))
+        return out
 
     @staticmethod
     def backward(ctx, grad_out: torch.Tensor):
-        jacobian, inside = ctx.saved_tensors  # (3, N, D): d value / d grid coordinate
-        grad_g = (jacobian * grad_out[None]).sum(-1).T * inside
-        return None, grad_g, None
+        jacobian, inside, out, norm = ctx.saved_tensors  # jacobian (N, 3, D): d value / d grid coordinate
+        if ctx.unit:  # through v / |v|: project out the radial part, divide by |v|
+            grad_out = (grad_out - out * (out * grad_out).sum(-1, keepdim=True)) / norm
+        grad_g = (jacobian * grad_out[:, None, :]).sum(-1) * inside
+        return None, grad_g, None, None
 
 
-def trilinear(values: torch.Tensor, g: torch.Tensor, resolution: int) -> torch.Tensor:
+def trilinear(values: torch.Tensor, g: torch.Tensor, resolution: int, unit: bool = False) -> torch.Tensor:
     """Interpolate ``values`` (R^3, D; z-major) at grid coordinates ``g`` (N, 3), differentiable
-    in ``g`` only."""
-    return _Trilinear.apply(values, g, resolution)
+    in ``g`` only; ``unit``: L2-normalise each interpolated vector."""
+    return _Trilinear.apply(values, g, resolution, unit)
 
 
 class GridField:
@@ -94,4 +104,4 @@ class GridField:
     def __call__(self, points: torch.Tensor) -> torch.Tensor:
         lead = points.shape[:-1]
         g = (points.reshape(-1, 3) - self.lo) * self.scale
-        return torch.nn.functional.normalize(trilinear(self.values, g, self.resolution), dim=-1).view(*lead, -1)
+        return trilinear(self.values, g, self.resolution, unit=True).view(*lead, -1)

@@ -174,9 +174,12 @@ def _frozen(model: torch.nn.Module):
 
 
 def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
+    """Energy per pose of (..., Q, D) descriptors against the (Q, D) target. Descriptors are unit
+    vectors (both networks and the grid field normalise them), so the cosine is a dot product
+    with the unit target."""
     if kind == "l1":
         return (desc - target).abs().mean(dim=(-1, -2))
-    return -F.cosine_similarity(desc, target.expand_as(desc), dim=-1).mean(-1)
+    return -(desc * F.normalize(target, dim=-1)).sum(-1).mean(-1)
 
 
 def _posed(q: torch.Tensor, R: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
