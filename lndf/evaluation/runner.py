@@ -250,8 +250,9 @@ def _method_settings(cfg: EvalConfig) -> dict:
     from lndf.transfer.transfer import optimizer_config_for
 
     if cfg.method == "geom":
-        # Records made when grasp and placement were registered separately (before 2026-12-12) differ.
-        return {"geom": asdict(GeomConfig()), "registration": "once per demo, shared by grasp and place"}
+        # Records from before 2026-12-12 differ: grasp and placement registered separately, and
+        # a demo whose ICP found nothing was ranked by its RANSAC fitness.
+        return {"geom": asdict(GeomConfig()), "registration": "once per demo, shared by grasp and place; ICP fitness picks"}
     from lndf.model import default_checkpoint_path
 
     ckpt = Path(cfg.checkpoint) if cfg.checkpoint is not None else default_checkpoint_path(cfg.method)

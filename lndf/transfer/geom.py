@@ -30,10 +30,11 @@ class GeomConfig:
     fpfh_radius_m: float = 0.025
     fpfh_max_nn: int = 100
     ransac_distance_m: float = 0.0075
-    ransac_max_iterations: int = 1_000_000
+    ransac_max_iterations: int = 10_000_000
     ransac_confidence: float = 0.99999
     icp_threshold_m: float = 0.00025
-    """Point-to-plane ICP correspondence distance (the reference's 0.05 x voxel: very strict)."""
+    """Point-to-plane ICP correspondence distance (the reference's 0.05 x voxel: very strict, so
+    ICP rarely moves the RANSAC pose, and its fitness, which picks the demo, is a small number)."""
     seed: int = 0
 
 
@@ -88,10 +89,11 @@ def _register(source: PreparedCloud, target: PreparedCloud, cfg: GeomConfig) -> 
         reg.TransformationEstimationPointToPoint(False), 3,
         [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(cfg.ransac_distance_m)],
         reg.RANSACConvergenceCriteria(cfg.ransac_max_iterations, cfg.ransac_confidence))
+    # As the reference: the ICP result, also when ICP found no correspondence (it then keeps the
+    # RANSAC pose with fitness 0); RANSAC's fitness (7.5 mm inliers) is on another scale.
     icp = reg.registration_icp(source.full, target.down, cfg.icp_threshold_m, ransac.transformation,
                                reg.TransformationEstimationPointToPlane())
-    result = icp if icp.fitness > 0 else ransac
-    return np.asarray(result.transformation, dtype=np.float64), float(result.fitness), float(result.inlier_rmse)
+    return np.asarray(icp.transformation, dtype=np.float64), float(icp.fitness), float(icp.inlier_rmse)
 
 
 def register(source: np.ndarray, target: np.ndarray, config: GeomConfig | None = None):
