@@ -17,7 +17,7 @@ import numpy as np
 
 from lndf.errors import ParameterError
 
-__all__ = ["GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register", "register_to_demos"]
+__all__ = ["GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register_to_demos"]
 
 
 @dataclass(frozen=True)
@@ -94,13 +94,6 @@ def _register(source: PreparedCloud, target: PreparedCloud, cfg: GeomConfig) -> 
     icp = reg.registration_icp(source.full, target.down, cfg.icp_threshold_m, ransac.transformation,
                                reg.TransformationEstimationPointToPlane())
     return np.asarray(icp.transformation, dtype=np.float64), float(icp.fitness), float(icp.inlier_rmse)
-
-
-def register(source: np.ndarray, target: np.ndarray, config: GeomConfig | None = None):
-    """FPFH + RANSAC + point-to-plane ICP; returns (T_target_source, fitness, inlier_rmse)."""
-    cfg = config or GeomConfig()
-    _o3d().utility.random.seed(cfg.seed)
-    return _register(prepare(source, cfg), prepare(target, cfg), cfg)
 
 
 def register_to_demos(cloud: np.ndarray, demos: Sequence[PreparedCloud], config: GeomConfig | None = None) -> GeomResult:
