@@ -175,11 +175,11 @@ def _frozen(model: torch.nn.Module):
 
 def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
     """Energy per pose of (..., Q, D) descriptors against the (Q, D) target. Descriptors are unit
-    vectors (both networks and the grid field normalise them), so the cosine is a dot product
-    with the unit target."""
+    vectors (both networks and the grid field normalise them), and for ``cos`` the caller passes
+    unit target rows (``_optimise`` normalises them once), so the cosine is a dot product."""
     if kind == "l1":
         return (desc - target).abs().mean(dim=(-1, -2))
-    return -(desc * F.normalize(target, dim=-1)).sum(-1).mean(-1)
+    return -(desc * target).sum(-1).mean(-1)
 
 
 def _posed(q: torch.Tensor, R: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -259,6 +259,8 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     c_q = query_points.mean(axis=0)
     q_centred = torch.as_tensor(query_points - c_q, **f32)
     target_t = torch.as_tensor(target_np, **f32)
+    if cfg.energy == "cos":
+        target_t = F.normalize(target_t, dim=-1)
 
     n_starts = max(cfg.n_init, cfg.coarse_candidates)
     R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(n_starts)]), **f32)

@@ -106,14 +106,6 @@ class Transferer:
         self.demo_tcp_poses = [np.asarray(d.T_world_tcp_grasp, dtype=np.float64) for d in demos]
         self.demo_motions = ([d.T_world_obj_place @ invert_T(d.T_world_obj_start) for d in demos] if spec.has_place else [])
         """Per demo, the motion that carried the object from where it was observed to the fixture."""
-        self.demo_clouds: dict[str, list[np.ndarray]] = {"grasp": [], "place": []}
-        self.demo_queries: dict[str, list[np.ndarray]] = {"grasp": [], "place": []}
-        for i, d in enumerate(demos):
-            self.demo_clouds["grasp"].append(np.asarray(d.cloud_world))
-            self.demo_queries["grasp"].append(transform_points(d.T_world_tcp_grasp, self.sets["grasp"].points))
-            if spec.has_place:
-                self.demo_clouds["place"].append(transform_points(self.demo_motions[i], d.cloud_world))
-                self.demo_queries["place"].append(self.sets["place"].points_world)
         self.model = None
         self.targets: dict[str, np.ndarray] = {}
         self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
@@ -124,8 +116,15 @@ class Transferer:
 
                 model = load_model(kind=method)
             self.model = model.eval()
-            for kind in self.sets:
-                self.targets[kind] = target_descriptors(self.model, self.demo_clouds[kind], self.demo_queries[kind], seed=seed)
+            # Grasp: each demo's cloud as observed, with the query box at its grasp. Place: the
+            # cloud moved to where the demo placed it, with the fixture's query points.
+            posed = {"grasp": ([np.asarray(d.cloud_world) for d in demos],
+                               [transform_points(d.T_world_tcp_grasp, self.sets["grasp"].points) for d in demos])}
+            if spec.has_place:
+                posed["place"] = ([transform_points(M, d.cloud_world) for M, d in zip(self.demo_motions, demos)],
+                                  [self.sets["place"].points_world] * len(demos))
+            for kind, (clouds, queries) in posed.items():
+                self.targets[kind] = target_descriptors(self.model, clouds, queries, seed=seed)
 
     def _predict(self, kind: str, cloud_world: np.ndarray, seed: int) -> Prediction:
         qs = self.sets[kind]
