@@ -4,6 +4,7 @@ Prints one JSON line per variant (metrics, steps, CPU-minutes) and appends it to
 ``<out>/pilots.jsonl``; docs/model.md records the figures.
 
     nice -n 10 python scripts/pilot_cpu.py --variants adaptive24 adaptive32 --minutes 8 --threads 1
+    python scripts/pilot_cpu.py --checkpoints runs/pilots/adaptive24/model.pt lndf/assets/checkpoints/lndf_default.pt
 """
 
 from __future__ import annotations
@@ -18,30 +19,68 @@ import torch
 
 from lndf.model import load_model
 from lndf.training.configs import get_config
+from lndf.training.data import ShardSampler, generate_shards, load_shards
 from lndf.training.metrics import EvalConfig, evaluate_model
 from lndf.training.trainer import train
 
 
 def variants(minutes: float) -> dict:
-    base = get_config("cpu", steps=100_000, lr_final_fraction=1.0, max_minutes=minutes, val_every=100,
-                      checkpoint_every=100, val_batches=4)
+    # Every variant starts from the cpu config with the reference's contrastive term (one anchor
+    # per sample, weight 0.1, no temperature), a 24^3 grid and no occupancy-only stage.
+    cpu = get_config("cpu")
+    base = dataclasses.replace(cpu, steps=100_000, lr_final_fraction=1.0, max_minutes=minutes, val_every=100,
+                               checkpoint_every=100, val_batches=4, occupancy_steps=0, contrast_weight=0.1,
+                               contrast_anchors=1, contrast_temperature=1.0,
+                               lndf=dataclasses.replace(cpu.lndf, grid_resolution=24))
     lndf = base.lndf
     r = dataclasses.replace
     return {
-        "adaptive24": r(base, lndf=r(lndf, grid_resolution=24), occupancy_steps=0),
-        "adaptive32": r(base, lndf=r(lndf, grid_resolution=32), occupancy_steps=0),
-        "fixed15_24": r(base, lndf=r(lndf, grid_resolution=24, extent="fixed", half_extent_m=0.15), occupancy_steps=0),
-        "occonly24": r(base, lndf=r(lndf, grid_resolution=24), loss="occupancy"),
-        "hard24": r(base, lndf=r(lndf, grid_resolution=24), loss="hard", occupancy_steps=0),
-        "twostage24": r(base, lndf=r(lndf, grid_resolution=24), occupancy_steps=150),
-        "wide24": r(base, lndf=r(lndf, grid_resolution=24, c_dim=64, unet_f_maps=32), occupancy_steps=0),
+        "adaptive24": base,
+        "adaptive32": r(base, lndf=r(lndf, grid_resolution=32)),
+        "fixed15_24": r(base, lndf=r(lndf, extent="fixed", half_extent_m=0.15)),
+        "occonly24": r(base, loss="occupancy"),
+        "hard24": r(base, loss="hard"),
+        "twostage24": r(base, occupancy_steps=150),
+        "wide24": r(base, lndf=r(lndf, c_dim=64, unet_f_maps=32)),
+        "temp01_anchors64_24": r(base, contrast_temperature=0.1, contrast_anchors=64),
+        "anchors64_24": r(base, contrast_anchors=64),
+        "anchors64_w1_24": r(base, contrast_anchors=64, contrast_weight=1.0),
         "ndf": r(base, model="ndf"),
     }
 
 
+@torch.no_grad()
+def rotated_copy_metrics(model, batches: int = 4) -> dict:
+    """On validation batches (the two independently rotated copies of one camera cloud): mean
+    cosine of the same occupied point in both copies, of random pairs of occupied points, and the
+    mean error (mm) of matching each occupied point to its nearest descriptor in the other copy
+    (random matching gives ~70 mm on these objects)."""
+    cfg = get_config("cpu")
+    val = load_shards(generate_shards(cfg.val_data, Path("runs/data"), progress=False))
+    sampler = ShardSampler(val, batch_size=6, cloud_points=cfg.cloud_points,
+                           queries_per_class=cfg.queries_per_class, seed=cfg.seed + 1)
+    model.eval()
+    same, pairs, errors = [], [], []
+    for i in range(batches):
+        b = sampler.batch(i)
+        out = model(torch.cat([b.cloud, b.cloud_rot]), torch.cat([b.queries, b.queries_rot]))
+        n = len(b.cloud)
+        for k in range(n):
+            occ = b.labels[k] > 0.5
+            d, d_rot, q = out.descriptors[k][occ], out.descriptors[n + k][occ], b.queries[k][occ]
+            cos = d @ d_rot.T
+            same.append(cos.diagonal().mean())
+            pairs.append(cos.mean())
+            errors.append((q - q[cos.argmax(1)]).norm(dim=-1).mean() * 1000)
+    return {"pair_same_cos": float(torch.stack(same).mean()), "pair_random_cos": float(torch.stack(pairs).mean()),
+            "pair_nn_err_mm": float(torch.stack(errors).mean())}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variants", nargs="+", required=True)
+    ap.add_argument("--variants", nargs="*", default=[])
+    ap.add_argument("--checkpoints", nargs="*", type=Path, default=[],
+                    help="also measure these trained checkpoints (rotated-copy metrics only)")
     ap.add_argument("--minutes", type=float, default=8.0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("runs/pilots"))
@@ -55,12 +94,16 @@ def main() -> None:
         summary = train(cfg, args.out / name, data_root=Path("runs/data"), device="cpu", progress=False)
         model = load_model(args.out / name / "model.pt")
         metrics = evaluate_model(model, EvalConfig(objects_per_category=args.eval_objects))
+        metrics |= rotated_copy_metrics(model)
         line = {"variant": name, "steps": summary.steps_done, "train_min": round(summary.elapsed_s / 60, 2),
                 "threads": args.threads, **{k: round(v, 4) for k, v in metrics.items()},
                 "val": summary.final_val, "wall_min": round((time.perf_counter() - t0) / 60, 2)}
         print(json.dumps(line), flush=True)
         with (args.out / "pilots.jsonl").open("a") as f:
             f.write(json.dumps(line) + "\n")
+    for path in args.checkpoints:
+        metrics = rotated_copy_metrics(load_model(path))
+        print(json.dumps({"checkpoint": str(path), **{k: round(v, 4) for k, v in metrics.items()}}), flush=True)
 
 
 if __name__ == "__main__":

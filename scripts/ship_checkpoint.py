@@ -42,7 +42,8 @@ def main() -> None:
     provenance = {"run": str(args.run), "source": src.name, "step": int(payload["step"]),
                   "train_minutes": round(float(payload["elapsed_s"]) / 60, 1),
                   "eval_objects_per_category": args.eval_objects,
-                  "reproduce": f"LNDF_STEPS=N NDF_STEPS=M scripts/train_default.sh (N, M: the steps of the shipped files, here {int(payload['step']) + 1})"}
+                  "reproduce": f"MODELS={payload['model_kind']} {payload['model_kind'].upper()}_STEPS={int(payload['step']) + 1} "
+                               "scripts/train_default.sh (docs/model.md names the thread count)"}
     dest = default_checkpoint_path(payload["model_kind"])
     save_checkpoint(dest, model, train_config=payload["train_config"], step=payload["step"],
                     elapsed_s=payload["elapsed_s"], metrics=metrics, provenance=provenance)

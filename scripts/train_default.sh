@@ -6,6 +6,7 @@
 #   scripts/train_default.sh            # both networks, side by side, one thread each
 #   LNDF_STEPS=N NDF_STEPS=M scripts/train_default.sh   # end at the shipped steps (see the .json)
 #   MAX_MINUTES=58 scripts/train_default.sh             # also stop each run after 58 minutes
+#   MODELS=lndf THREADS=2 LNDF_STEPS=N scripts/train_default.sh   # one network on both cores
 #
 # Interrupted? Run it again: each run resumes from its last checkpoint and ends where an
 # uninterrupted run would have. Logs: runs/default_{lndf,ndf}.log; curves in runs/default_*/loss.png.
@@ -21,11 +22,15 @@ train() {  # train KIND [STEPS]
   [[ -n "$steps" ]] && args+=(--steps "$steps")
   [[ -n "${MAX_MINUTES:-}" ]] && args+=(--max-minutes "$MAX_MINUTES")
   nice -n 10 "$PY" -m lndf.cli train --config cpu --model "$kind" --out "$dir" \
-    --data-root "$OUT/data" --threads 1 "${args[@]}" >>"$OUT/default_$kind.log" 2>&1
+    --data-root "$OUT/data" --threads "${THREADS:-1}" "${args[@]}" >>"$OUT/default_$kind.log" 2>&1
 }
 
-train lndf "${LNDF_STEPS:-}" &
-train ndf "${NDF_STEPS:-}" &
+read -r -a models <<<"${MODELS:-lndf ndf}"
+for kind in "${models[@]}"; do
+  steps_var="${kind^^}_STEPS"
+  train "$kind" "${!steps_var:-}" &
+done
 wait
-"$PY" scripts/ship_checkpoint.py "$OUT/default_lndf"
-"$PY" scripts/ship_checkpoint.py "$OUT/default_ndf"
+for kind in "${models[@]}"; do
+  "$PY" scripts/ship_checkpoint.py "$OUT/default_$kind"
+done

@@ -48,6 +48,34 @@ def test_contrastive_loss_any_batch_and_matches_formula(batch):
     assert torch.allclose(hard, expected_hard, atol=1e-5)
 
 
+@pytest.mark.parametrize("mode", ["distance", "hard"])
+def test_several_anchors_average_single_anchor_rows_with_temperature(mode):
+    g = torch.Generator().manual_seed(3)
+    desc = F.normalize(torch.randn(3, 60, 8, generator=g), dim=-1)
+    desc_rot = F.normalize(torch.randn(3, 60, 8, generator=g), dim=-1)
+    pts = torch.randn(3, 60, 3, generator=g) * 0.05
+    idx = sample_contrast_indices(torch.ones(3, 60), 30, g)
+    loss = contrastive_loss(desc, desc_rot, pts, idx, mode=mode, temperature=0.1, anchors=5)
+    # anchor a alone = the single-anchor loss with column a moved to the front
+    rows = []
+    for a in range(5):
+        order = torch.cat([idx[:, a:a + 1], idx[:, :a], idx[:, a + 1:]], 1)
+        rows.append(contrastive_loss(desc, desc_rot, pts, order, mode=mode, temperature=0.1))
+    assert torch.allclose(loss, torch.stack(rows).mean(), atol=1e-5)
+    cold = contrastive_loss(desc, desc_rot, pts, idx, mode=mode, temperature=0.1)
+    expected = 0.0
+    for b in range(3):
+        log_p = torch.log_softmax(desc_rot[b, idx[b]] @ desc[b, idx[b, 0]] / 0.1, 0)
+        target = distance_targets((pts[b, idx[b]] - pts[b, idx[b, 0]]).norm(dim=-1)) if mode == "distance" \
+            else F.one_hot(torch.tensor(0), idx.shape[1]).float()
+        expected += -(target * log_p).sum() / 3
+    assert torch.allclose(cold, expected, atol=1e-5)
+    with pytest.raises(ParameterError, match="anchors"):
+        contrastive_loss(desc, desc_rot, pts, idx, anchors=32)
+    with pytest.raises(ParameterError, match="temperature"):
+        contrastive_loss(desc, desc_rot, pts, idx, temperature=0.0)
+
+
 def test_consistent_descriptors_score_better_than_random():
     g = torch.Generator().manual_seed(0)
     pts = torch.randn(2, 300, 3, generator=g) * 0.05

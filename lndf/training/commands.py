@@ -23,6 +23,12 @@ class TrainCommand:
     """Override the config's total optimiser steps."""
     loss: Literal["distance", "hard", "occupancy"] | None = None
     """Override the loss: distance contrast (the method), hard contrast, or occupancy only."""
+    contrast_weight: float | None = None
+    """Override the contrastive term's weight (cpu: 1.0; the reference: 0.1)."""
+    contrast_anchors: int | None = None
+    """Override the anchors per sample in the contrastive term (cpu: 64; the reference: 1)."""
+    contrast_temperature: float | None = None
+    """Override the temperature of the cosine logits (1.0 = the reference, none)."""
     max_minutes: float | None = None
     """Stop after this much training time (resumes included); default: the config's."""
     seed: int | None = None
@@ -46,8 +52,8 @@ class TrainCommand:
 
         if self.threads:
             torch.set_num_threads(self.threads)
-        overrides = {k: v for k, v in (("steps", self.steps), ("loss", self.loss), ("seed", self.seed),
-                                       ("max_minutes", self.max_minutes)) if v is not None}
+        names = ("steps", "loss", "seed", "max_minutes", "contrast_weight", "contrast_anchors", "contrast_temperature")
+        overrides = {k: getattr(self, k) for k in names if getattr(self, k) is not None}
         cfg = get_config(self.config, self.model, **overrides)
         summary = train(cfg, self.out, resume=self.resume, device=self.device, data_root=self.data_root)
         print(f"trained {summary.steps_done} steps in {summary.elapsed_s / 60:.1f} min -> {summary.out_dir / 'model.pt'}")

@@ -3,7 +3,7 @@
 The contrastive term takes, per sample, one anchor x0 and ``n_others`` further occupied query
 points, all distinct. Its logits are the cosine similarities between the anchor's descriptor in
 the first copy and the descriptors of all 1 + n points in the independently rotated second
-copy (no temperature). ``mode="distance"`` (the method) matches them with soft-label
+copy, divided by ``temperature`` (1.0, the reference, leaves them in [-1, 1]). ``mode="distance"`` (the method) matches them with soft-label
 cross-entropy to p_i ∝ 1 / (d_i + offset), d_i = |x_i - x0| in metres (d_0 = 0);
 ``mode="hard"`` (the paper's hard-contrast ablation) uses a one-hot target on the anchor.
 Works for any batch size.
@@ -51,18 +51,30 @@ def sample_contrast_indices(labels: torch.Tensor, n_others: int, generator: torc
 
 
 def contrastive_loss(desc: torch.Tensor, desc_rot: torch.Tensor, points: torch.Tensor, index: torch.Tensor,
-                     *, mode: str = "distance", offset_m: float = 0.002) -> torch.Tensor:
+                     *, mode: str = "distance", offset_m: float = 0.002, temperature: float = 1.0,
+                     anchors: int = 1) -> torch.Tensor:
     """Contrastive loss over ``index`` (B, K): ``desc``/``desc_rot`` (B, Q, D) are the unit
     descriptors of the two copies at the same object points; ``points`` (B, Q, 3) are the
-    first copy's coordinates in metres (distances are rotation-invariant)."""
+    first copy's coordinates in metres (distances are rotation-invariant).
+
+    ``anchors`` > 1 makes each of the first ``anchors`` columns of ``index`` an anchor in turn,
+    scored against all K points (its own positive at its own column); the rows are averaged.
+    The descriptors are computed anyway, so this multiplies the contrastive signal per step at
+    almost no cost. ``anchors=1`` is the reference's loss exactly."""
     if mode not in CONTRAST_MODES:
         raise ParameterError(f"contrast mode must be one of {CONTRAST_MODES}, got {mode!r}")
+    if temperature <= 0:
+        raise ParameterError(f"contrastive temperature must be > 0, got {temperature}")
+    K = index.shape[1]
+    if not 1 <= anchors <= K:
+        raise ParameterError(f"contrastive anchors must be in [1, {K}], got {anchors}")
     D = desc.shape[-1]
-    anchor = torch.gather(desc, 1, index[:, :1, None].expand(-1, 1, D))
-    others = torch.gather(desc_rot, 1, index[:, :, None].expand(-1, -1, D))
-    logits = (F.normalize(anchor, dim=-1) * F.normalize(others, dim=-1)).sum(-1)
+    anchor = F.normalize(torch.gather(desc, 1, index[:, :anchors, None].expand(-1, -1, D)), dim=-1)
+    others = F.normalize(torch.gather(desc_rot, 1, index[:, :, None].expand(-1, -1, D)), dim=-1)
+    logits = (anchor @ others.transpose(1, 2) / temperature).flatten(0, 1)  # (B * anchors, K)
     if mode == "hard":
-        return F.cross_entropy(logits, torch.zeros(len(logits), dtype=torch.long, device=logits.device))
+        positives = torch.arange(anchors, device=logits.device).repeat(index.shape[0])
+        return F.cross_entropy(logits, positives)
     p = torch.gather(points, 1, index[:, :, None].expand(-1, -1, 3))
-    targets = distance_targets((p - p[:, :1]).norm(dim=-1), offset_m)
+    targets = distance_targets((p[:, :anchors, None] - p[:, None]).norm(dim=-1), offset_m).flatten(0, 1)
     return F.cross_entropy(logits, targets)

@@ -81,7 +81,8 @@ def training_step(model: nn.Module, batch: Batch, cfg: TrainConfig, stage: str, 
     occ = occupancy_bce(out.occupancy_logits, torch.cat([batch.labels, batch.labels]))
     index = sample_contrast_indices(batch.labels, cfg.contrast_others, _generator(cfg.seed, step, 1))
     lat = contrastive_loss(out.descriptors[:B], out.descriptors[B:], batch.queries, index,
-                           mode=cfg.loss, offset_m=cfg.target_offset_m)
+                           mode=cfg.loss, offset_m=cfg.target_offset_m, temperature=cfg.contrast_temperature,
+                           anchors=cfg.contrast_anchors)
     return occ + cfg.contrast_weight * lat, {"occ_loss": float(occ.detach()), "contrast_loss": float(lat.detach())}
 
 
