@@ -20,7 +20,7 @@ TINY = TrainConfig(
     lndf=LNDFConfig(c_dim=8, hidden_dim=16, grid_resolution=8, unet_f_maps=8, unet_levels=2),
     ndf=NDFConfig(latent_dim=16, hidden_dim=8, decoder_hidden=16, k_neighbours=5, n_blocks=2),
     data=DATA, val_data=VAL, steps=100, occupancy_steps=30, batch_size=2, lr=3e-3,
-    contrast_others=64, cloud_points=200, queries_per_class=128, val_every=50, val_batches=2,
+    contrast_others=64, contrast_anchors=16, contrast_weight=1.0, cloud_points=200, queries_per_class=128, val_every=50, val_batches=2,
     checkpoint_every=50,
 )
 
@@ -77,8 +77,13 @@ def test_ndf_trains_on_occupancy(tiny_run):
 
 
 def test_named_configs_validate():
-    assert get_config("cpu").model == "lndf"
+    cpu, paper = get_config("cpu"), get_config("paper")
+    assert cpu.model == "lndf" and (cpu.contrast_anchors, cpu.contrast_weight) == (64, 1.0)
+    # the paper recipe keeps the reference's contrastive term: one anchor, weight 0.1, no temperature
+    assert (paper.contrast_anchors, paper.contrast_weight, paper.contrast_temperature) == (1, 0.1, 1.0)
     assert get_config("paper", "ndf").batch_size == 16
+    with pytest.raises(Exception, match="contrast_anchors"):
+        get_config("cpu", contrast_anchors=300)
     with pytest.raises(Exception, match="unknown config"):
         get_config("gpu")
 

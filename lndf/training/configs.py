@@ -41,6 +41,11 @@ class TrainConfig:
     lr_final_fraction: float = 1.0
     """Cosine decay of the learning rate to this fraction at the last step (1.0 = constant)."""
     contrast_weight: float = 0.1
+    contrast_temperature: float = 1.0
+    """Cosine logits are divided by this; 1.0 is the reference (logits in [-1, 1])."""
+    contrast_anchors: int = 1
+    """Anchors per sample in the contrastive term, each scored against the same 1 + contrast_others
+    points; 1 is the reference."""
     contrast_others: int = 256
     """Occupied points besides the anchor in each contrastive row (the reference: 256)."""
     target_offset_m: float = 0.002
@@ -66,6 +71,10 @@ class TrainConfig:
                 raise ParameterError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.occupancy_steps < 0:
             raise ParameterError("occupancy_steps must be >= 0")
+        if self.contrast_temperature <= 0:
+            raise ParameterError(f"contrast_temperature must be > 0, got {self.contrast_temperature}")
+        if not 1 <= self.contrast_anchors <= self.contrast_others + 1:
+            raise ParameterError(f"contrast_anchors must be in [1, contrast_others + 1], got {self.contrast_anchors}")
         if self.lr <= 0 or not 0 < self.lr_final_fraction <= 1:
             raise ParameterError("lr must be > 0 and lr_final_fraction in (0, 1]")
         if self.uses_contrast and self.contrast_others + 1 > self.queries_per_class:
@@ -109,12 +118,17 @@ def _cpu(model: str) -> TrainConfig:
     # terms train jointly from the first step (the contrastive pass already trains occupancy on
     # both copies, so a separate occupancy stage buys no extra samples per CPU-second). A constant
     # learning rate makes every checkpoint of the run a reproducible end point (--steps k).
+    # The contrastive term scores 64 anchors per sample instead of the reference's one, at weight
+    # 1.0 instead of 0.1: in 10-minute pilots that reached the contrastive loss the one-anchor
+    # run had after 132 minutes (docs/model.md). NDF trains on occupancy only, so it keeps the
+    # reference's fields. 4000 L-NDF steps took 48 minutes with 2 threads on a quiet 2-core
+    # machine (1.2-1.8 steps/s); the validation losses were flat from ~3000 steps on.
+    lndf_only = dict(steps=4000, contrast_weight=1.0, contrast_anchors=64) if model == "lndf" else {"steps": 1800}
     return TrainConfig(
         model=model,  # type: ignore[arg-type]
         lndf=LNDFConfig(c_dim=32, hidden_dim=32, grid_resolution=24, unet_f_maps=16),
         ndf=NDFConfig(latent_dim=128, hidden_dim=64, decoder_hidden=128, k_neighbours=10),
         data=DataConfig(objects_per_category=1000, views_per_object=1),
-        steps=1800,
         occupancy_steps=0,
         batch_size=6 if model == "lndf" else 8,
         lr=1e-3,
@@ -122,6 +136,7 @@ def _cpu(model: str) -> TrainConfig:
         val_every=100,
         val_batches=4,
         checkpoint_every=100,
+        **lndf_only,
     )
 
 
