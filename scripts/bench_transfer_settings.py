@@ -23,6 +23,9 @@ SETTINGS = {
     "coarse_200_m10": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000),
     "coarse_200_m10_q500": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, loop_points=500),
     "coarse_200_m10_q300": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, loop_points=300),
+    "coarse8000_200_m10": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=8000),
+    "coarse_200_m10_l1": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, energy="l1"),
+    "coarse_200_m10_cos": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, energy="cos"),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults."""
 

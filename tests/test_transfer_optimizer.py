@@ -11,7 +11,7 @@ from lndf.geometry import invert_T, make_T, random_rotation, rotation_angle_deg,
 from lndf.model import NDFConfig, NDFNet
 from lndf.objects.families import make_object
 from lndf.transfer.geom import prepare, register_to_demos
-from lndf.transfer.optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose
+from lndf.transfer.optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose, query_pose_energies
 from lndf.transfer.query_points import grasp_query_set, place_query_set
 
 
@@ -82,6 +82,26 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     assert rotation_angle_deg(result.T_world_query[:3, :3], expected[:3, :3]) < 5.0
     assert np.all(np.diff(result.energies) >= 0), "candidates ranked by energy"
     assert result.candidates.shape == (12, 4, 4)
+
+
+def test_pose_energies_score_the_optimisers_answer_and_a_known_pose(mug_cloud):
+    obj, cloud = mug_cloud
+    model = KeypointField()
+    queries = grasp_query_set("mug_rack", 200, seed=0).points
+    T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], obj.landmarks["height_m"]])
+    from lndf.transfer.optimizer import target_descriptors
+
+    target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
+    cfg = PoseOptimizerConfig(n_init=8, iterations=150, lr=0.02, field="network", energy="cos", cloud_points=len(cloud),
+                              seed=0, coarse_candidates=500)
+    result = optimise_query_pose(model, cloud, queries, target, cfg)
+    far = T_demo_tcp @ make_T(np.eye(3), [0.0, 0.0, 0.08])
+    e = query_pose_energies(model, cloud, queries, target, np.stack([result.T_world_query, T_demo_tcp, far]), cfg)
+    assert e.shape == (3,)
+    assert e[0] == pytest.approx(result.energy, abs=1e-4), "the optimiser's reported energy is the network's"
+    assert e[1] == pytest.approx(-1.0, abs=1e-3) and e[2] > e[1] + 0.1, "the demo pose is the optimum"
+    with pytest.raises(ParameterError, match="descriptors"):
+        query_pose_energies(model, cloud, queries, target[:10], T_demo_tcp, cfg)
 
 
 def test_early_stop_ends_once_no_start_improves(mug_cloud):

@@ -36,7 +36,7 @@ from lndf.errors import ParameterError
 from lndf.geometry import make_T, random_rotation
 from lndf.transfer.grid_field import GridField
 
-__all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_query_pose"]
+__all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_query_pose", "query_pose_energies"]
 
 
 @dataclass(frozen=True)
@@ -239,6 +239,32 @@ def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray
     """Pose of the query frame on ``cloud_world`` that best matches ``target`` descriptors."""
     with _frozen(model):
         return _optimise(model, cloud_world, query_points, target, (config or PoseOptimizerConfig()).validate())
+
+
+@torch.no_grad()
+def query_pose_energies(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
+                        T_world_query: np.ndarray, config: PoseOptimizerConfig | None = None) -> np.ndarray:
+    """The true network's energy (the ``config``'s kind) of the query set placed at each pose
+    ``T_world_query`` (K, 4, 4) on ``cloud_world``, the cloud encoded exactly as
+    ``optimise_query_pose`` encodes it with the same config. Comparing the energy of a known
+    good pose with that of the optimiser's answer tells a search failure (the good pose scores
+    lower) from a descriptor failure (it does not)."""
+    cfg = (config or PoseOptimizerConfig()).validate()
+    cloud = _check_cloud(cloud_world, "cloud_world")
+    poses = np.asarray(T_world_query, dtype=np.float64).reshape(-1, 4, 4)
+    query_points = np.asarray(query_points, dtype=np.float64)
+    if np.asarray(target).shape[0] != len(query_points):
+        raise ParameterError(f"target has {np.asarray(target).shape[0]} descriptors for {len(query_points)} query points")
+    f32 = dict(dtype=torch.float32, device=_device(model))
+    cloud_in = _subsample(cloud, cfg.cloud_points, np.random.default_rng(cfg.seed))  # the optimiser's first draw
+    latent = model.encode(torch.as_tensor(cloud_in, **f32)[None])
+    posed = np.einsum("kij,qj->kqi", poses[:, :3, :3], query_points) + poses[:, None, :3, 3]
+    X = torch.as_tensor(posed, **f32)
+    desc = model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
+    target_t = torch.as_tensor(np.asarray(target), **f32)
+    if cfg.energy == "cos":
+        target_t = F.normalize(target_t, dim=-1)
+    return _energies(desc, target_t, cfg.energy).cpu().numpy().astype(np.float64)
 
 
 def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig) -> PoseResult:

@@ -1,0 +1,101 @@
+"""Search failure or descriptor failure? For each trial of one Table I column, the network's
+energy at the transferred pose and at the best valid oracle pose of the same test cloud
+(procedural objects only). If the oracle pose scores lower, the optimiser missed a better
+minimum; if not, the descriptors themselves prefer the wrong pose. Success labels come from the
+eval's own trial records when ``--records`` names them (same seed, same trials).
+
+    .venv/bin/python scripts/energy_at_oracle.py --task mug_rack --test-class mug --pose arbitrary \\
+        --step place --trials 20 --records runs/table1/arbitrary/lndf/mug_rack__mug/trials.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="mug_rack")
+    parser.add_argument("--test-class", default="mug")
+    parser.add_argument("--pose", default="arbitrary", choices=["upright", "arbitrary"])
+    parser.add_argument("--step", default="place", choices=["grasp", "place"])
+    parser.add_argument("--trials", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (1, as an eval worker: other counts "
+                        "change the float sums, and on flat energies that can change the answer)")
+    parser.add_argument("--records", type=Path, default=None, help="the column's trials.jsonl, for success labels")
+    args = parser.parse_args()
+
+    import torch
+
+    from lndf.demos.oracle import grasp_candidates, placement_candidates
+    from lndf.evaluation.runner import load_task_demos
+    from lndf.evaluation.trial import TrialSpec, sample_world
+    from lndf.geometry import invert_T
+    from lndf.model import load_model
+    from lndf.tasks import get_task
+    from lndf.transfer.optimizer import query_pose_energies
+    from lndf.transfer.transfer import Transferer, optimizer_config_for
+
+    torch.set_num_threads(args.threads)
+    task = get_task(args.task)
+    if args.step == "place" and not task.has_place:
+        raise SystemExit(f"task {args.task!r} has no place step; use --step grasp")
+    records = {}
+    if args.records:
+        records = {r["trial"]: r for r in map(json.loads, args.records.read_text().splitlines())}
+    transferer = Transferer(args.task, load_task_demos(args.task), "lndf", load_model())
+    qs = transferer.sets[args.step]
+    flip = np.diag([-1.0, -1.0, 1.0, 1.0])
+    rows = []
+    print(f"{'trial':>5s} {'success':>7s} {'E record':>8s} {'E found':>8s} {'E oracle':>8s} {'verdict':>10s}")
+    for i in range(args.trials):
+        world = sample_world(TrialSpec(args.task, "lndf", args.pose, i, args.seed, test_class=args.test_class))
+        try:
+            T_obj = world.pose.T_world_obj
+            if args.step == "grasp":
+                seed = world.method_seed
+                pred = transferer.grasp(world.cloud_world, seed=seed)
+                cands = [T_obj @ C @ F for C in grasp_candidates(world.sim_obj, task.grasp_kind) for F in (np.eye(4), flip)]
+            else:
+                seed = world.method_seed + 1
+                pred = transferer.place(world.cloud_world, seed=seed)
+                # A valid placement C of the object is reached by the motion C @ T_obj^-1; the query
+                # frame that motion lands on the fixture frame sits here on the observed object.
+                cands = [invert_T(C @ invert_T(T_obj)) @ qs.T_world_frame
+                         for C in placement_candidates(world.sim_obj, task.place_kind)]
+            cfg = optimizer_config_for("lndf", args.task, args.step, seed=seed, **transferer.overrides)
+            e = query_pose_energies(transferer.model, world.cloud_world, qs.points, transferer.targets[args.step],
+                                    np.stack([pred.T_world_query, *cands]), cfg)
+        finally:
+            world.scene.close()
+        record = records.get(i, {}).get(args.step, {})
+        success = record.get("success")
+        verdict = "–" if success else ("search" if e[1:].min() < e[0] else "descriptor")
+        # The label belongs to this prediction only if the eval found the same pose (same energy).
+        e_record = record.get("energy", float("nan"))
+        if success is not None and not abs(e_record - pred.energy) < 1e-3:
+            success, verdict = None, "search" if e[1:].min() < e[0] else "descriptor"
+        rows.append({"trial": i, "success": success, "energy_found": float(e[0]), "energy_oracle": float(e[1:].min()),
+                     "verdict": verdict})
+        print(f"{i:5d} {str(success):>7s} {e_record:8.4f} {e[0]:8.4f} {e[1:].min():8.4f} {verdict:>10s}", flush=True)
+    failed = [r for r in rows if r["success"] is False]
+    if rows:
+        gap_all = statistics.median(r["energy_oracle"] - r["energy_found"] for r in rows)
+        print(f"all {len(rows)} trials: median E_oracle - E_found {gap_all:+.4f}")
+    for label, group in (("trials without a success label", [r for r in rows if r["success"] is None]),
+                         ("failed trials", failed)):
+        if group:
+            search = sum(r["verdict"] == "search" for r in group)
+            gap = statistics.median(r["energy_oracle"] - r["energy_found"] for r in group)
+            print(f"{label}: {len(group)}; oracle pose scores lower (search failure) in {search}, "
+                  f"not lower (descriptor failure) in {len(group) - search}; median E_oracle - E_found {gap:+.4f}")
+
+
+if __name__ == "__main__":
+    main()
