@@ -241,6 +241,22 @@ def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray
         return _optimise(model, cloud_world, query_points, target, (config or PoseOptimizerConfig()).validate())
 
 
+def _target_tensor(target, query_points: np.ndarray, cfg: PoseOptimizerConfig, f32: dict) -> torch.Tensor:
+    """The demo descriptors as a tensor, rows made unit for the cosine energy."""
+    target_np = np.asarray(target, dtype=np.float64)
+    if target_np.shape[0] != len(query_points):
+        raise ParameterError(f"target has {target_np.shape[0]} descriptors for {len(query_points)} query points")
+    target_t = torch.as_tensor(target_np, **f32)
+    return F.normalize(target_t, dim=-1) if cfg.energy == "cos" else target_t
+
+
+@torch.no_grad()
+def _encode(model, cloud: np.ndarray, cfg: PoseOptimizerConfig, rng: np.random.Generator, f32: dict):
+    """The latent of ``cfg.cloud_points`` points of the cloud, drawn with ``rng`` (its first use
+    in ``_optimise``, so a fresh rng of the same seed reproduces the optimiser's latent)."""
+    return model.encode(torch.as_tensor(_subsample(cloud, cfg.cloud_points, rng), **f32)[None])
+
+
 @torch.no_grad()
 def query_pose_energies(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
                         T_world_query: np.ndarray, config: PoseOptimizerConfig | None = None) -> np.ndarray:
@@ -253,17 +269,11 @@ def query_pose_energies(model, cloud_world: np.ndarray, query_points: np.ndarray
     cloud = _check_cloud(cloud_world, "cloud_world")
     poses = np.asarray(T_world_query, dtype=np.float64).reshape(-1, 4, 4)
     query_points = np.asarray(query_points, dtype=np.float64)
-    if np.asarray(target).shape[0] != len(query_points):
-        raise ParameterError(f"target has {np.asarray(target).shape[0]} descriptors for {len(query_points)} query points")
     f32 = dict(dtype=torch.float32, device=_device(model))
-    cloud_in = _subsample(cloud, cfg.cloud_points, np.random.default_rng(cfg.seed))  # the optimiser's first draw
-    latent = model.encode(torch.as_tensor(cloud_in, **f32)[None])
-    posed = np.einsum("kij,qj->kqi", poses[:, :3, :3], query_points) + poses[:, None, :3, 3]
-    X = torch.as_tensor(posed, **f32)
+    target_t = _target_tensor(target, query_points, cfg, f32)
+    latent = _encode(model, cloud, cfg, np.random.default_rng(cfg.seed), f32)
+    X = torch.as_tensor(np.einsum("kij,qj->kqi", poses[:, :3, :3], query_points) + poses[:, None, :3, 3], **f32)
     desc = model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
-    target_t = torch.as_tensor(np.asarray(target), **f32)
-    if cfg.energy == "cos":
-        target_t = F.normalize(target_t, dim=-1)
     return _energies(desc, target_t, cfg.energy).cpu().numpy().astype(np.float64)
 
 
@@ -271,22 +281,15 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     t0 = time.perf_counter()
     cloud = _check_cloud(cloud_world, "cloud_world")
     query_points = np.asarray(query_points, dtype=np.float64)
-    target_np = np.asarray(target, dtype=np.float64)
-    if target_np.shape[0] != len(query_points):
-        raise ParameterError(f"target has {target_np.shape[0]} descriptors for {len(query_points)} query points")
     rng = np.random.default_rng(cfg.seed)
     device = _device(model)
     f32 = dict(dtype=torch.float32, device=device)
+    target_t = _target_tensor(target, query_points, cfg, f32)
 
-    cloud_in = _subsample(cloud, cfg.cloud_points, rng)
-    with torch.no_grad():
-        latent = model.encode(torch.as_tensor(cloud_in, **f32)[None])
+    latent = _encode(model, cloud, cfg, rng, f32)
     centre = cloud.mean(axis=0)
     c_q = query_points.mean(axis=0)
     q_centred = torch.as_tensor(query_points - c_q, **f32)
-    target_t = torch.as_tensor(target_np, **f32)
-    if cfg.energy == "cos":
-        target_t = F.normalize(target_t, dim=-1)
 
     n_starts = max(cfg.n_init, cfg.coarse_candidates)
     R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(n_starts)]), **f32)
