@@ -69,18 +69,19 @@ def main() -> None:
                 # frame that motion lands on the fixture frame sits here on the observed object.
                 cands = [invert_T(C @ invert_T(T_obj)) @ qs.T_world_frame
                          for C in placement_candidates(world.sim_obj, task.place_kind)]
+            if not cands:
+                print(f"{i:5d} skipped: the oracle has no valid {args.step} for this object")
+                continue
             cfg = optimizer_config_for("lndf", args.task, args.step, seed=seed, **transferer.overrides)
             e = query_pose_energies(transferer.model, world.cloud_world, qs.points, transferer.targets[args.step],
                                     np.stack([pred.T_world_query, *cands]), cfg)
         finally:
             world.scene.close()
         record = records.get(i, {}).get(args.step, {})
-        success = record.get("success")
-        verdict = "–" if success else ("search" if e[1:].min() < e[0] else "descriptor")
         # The label belongs to this prediction only if the eval found the same pose (same energy).
         e_record = record.get("energy", float("nan"))
-        if success is not None and not abs(e_record - pred.energy) < 1e-3:
-            success, verdict = None, "search" if e[1:].min() < e[0] else "descriptor"
+        success = record.get("success") if abs(e_record - pred.energy) < 1e-3 else None
+        verdict = "–" if success else ("search" if e[1:].min() < e[0] else "descriptor")
         rows.append({"trial": i, "success": success, "energy_found": float(e[0]), "energy_oracle": float(e[1:].min()),
                      "verdict": verdict})
         print(f"{i:5d} {str(success):>7s} {e_record:8.4f} {e[0]:8.4f} {e[1:].min():8.4f} {verdict:>10s}", flush=True)

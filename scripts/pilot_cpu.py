@@ -19,9 +19,8 @@ import torch
 
 from lndf.model import load_model
 from lndf.training.configs import get_config
-from lndf.training.data import ShardSampler, generate_shards, load_shards
 from lndf.training.metrics import EvalConfig, evaluate_model
-from lndf.training.trainer import train
+from lndf.training.trainer import data_sampler, train
 
 
 def variants(minutes: float) -> dict:
@@ -55,10 +54,7 @@ def rotated_copy_metrics(model, batches: int = 4) -> dict:
     cosine of the same occupied point in both copies, of random pairs of occupied points, and the
     mean error (mm) of matching each occupied point to its nearest descriptor in the other copy
     (random matching gives ~70 mm on these objects)."""
-    cfg = get_config("cpu")
-    val = load_shards(generate_shards(cfg.val_data, Path("runs/data"), progress=False))
-    sampler = ShardSampler(val, batch_size=6, cloud_points=cfg.cloud_points,
-                           queries_per_class=cfg.queries_per_class, seed=cfg.seed + 1)
+    sampler = data_sampler(get_config("cpu"), Path("runs/data"), "val", progress=False)
     model.eval()
     same, pairs, errors = [], [], []
     for i in range(batches):

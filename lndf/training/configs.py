@@ -123,7 +123,7 @@ def _cpu(model: str) -> TrainConfig:
     # run had after 132 minutes (docs/model.md). NDF trains on occupancy only, so it keeps the
     # reference's fields. 4000 L-NDF steps took 48 minutes with 2 threads on a quiet 2-core
     # machine (1.2-1.8 steps/s); the validation losses were flat from ~3000 steps on.
-    lndf_only = dict(steps=4000, contrast_weight=1.0, contrast_anchors=64) if model == "lndf" else {"steps": 1800}
+    per_model = dict(steps=4000, contrast_weight=1.0, contrast_anchors=64) if model == "lndf" else {"steps": 1800}
     return TrainConfig(
         model=model,  # type: ignore[arg-type]
         lndf=LNDFConfig(c_dim=32, hidden_dim=32, grid_resolution=24, unet_f_maps=16),
@@ -136,7 +136,7 @@ def _cpu(model: str) -> TrainConfig:
         val_every=100,
         val_batches=4,
         checkpoint_every=100,
-        **lndf_only,
+        **per_model,
     )
 
 

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from lndf.errors import LndfError
+from lndf.errors import LndfError, ParameterError
 from lndf.model.checkpoint import build_model, read_checkpoint, save_checkpoint
 from lndf.training.configs import TrainConfig, config_from_dict
 from lndf.training.data import Batch, CloudFn, ShardSampler, generate_shards, load_shards
@@ -87,6 +87,18 @@ def training_step(model: nn.Module, batch: Batch, cfg: TrainConfig, stage: str, 
 
 
 @torch.no_grad()
+def data_sampler(cfg: TrainConfig, data_root: Path, split: str, *, cloud_fn: CloudFn | None = None,
+                 progress: bool = True) -> ShardSampler:
+    """The training (``split="train"``) or validation batches of a config, generating its shards
+    under ``data_root`` if they are missing; validation batches have their own seed."""
+    if split not in ("train", "val"):
+        raise ParameterError(f"split must be 'train' or 'val', got {split!r}")
+    data = cfg.data if split == "train" else cfg.val_data
+    shards = load_shards(generate_shards(data, data_root, cloud_fn=cloud_fn, progress=progress))
+    return ShardSampler(shards, batch_size=cfg.batch_size, cloud_points=cfg.cloud_points,
+                        queries_per_class=cfg.queries_per_class, seed=cfg.seed if split == "train" else cfg.seed + 1)
+
+
 def validate(model: nn.Module, sampler: ShardSampler, cfg: TrainConfig, device: torch.device) -> dict[str, float]:
     """Occupancy BCE and IoU on the validation batches, the contrastive loss, and the mean
     cosine between descriptors of the same points in the two rotated copies."""
@@ -193,12 +205,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False, device
     (out_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
 
     data_root = Path(data_root) if data_root is not None else out_dir.parent / "data"
-    train_set = load_shards(generate_shards(cfg.data, data_root, cloud_fn=cloud_fn, progress=progress))
-    val_set = load_shards(generate_shards(cfg.val_data, data_root, cloud_fn=cloud_fn, progress=progress))
-    sampler = ShardSampler(train_set, batch_size=cfg.batch_size, cloud_points=cfg.cloud_points,
-                           queries_per_class=cfg.queries_per_class, seed=cfg.seed)
-    val_sampler = ShardSampler(val_set, batch_size=cfg.batch_size, cloud_points=cfg.cloud_points,
-                               queries_per_class=cfg.queries_per_class, seed=cfg.seed + 1)
+    sampler = data_sampler(cfg, data_root, "train", cloud_fn=cloud_fn, progress=progress)
+    val_sampler = data_sampler(cfg, data_root, "val", cloud_fn=cloud_fn, progress=progress)
 
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, cfg.model_config).to(dev)
