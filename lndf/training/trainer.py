@@ -99,6 +99,7 @@ def data_sampler(cfg: TrainConfig, data_root: Path, split: str, *, cloud_fn: Clo
                         queries_per_class=cfg.queries_per_class, seed=cfg.seed if split == "train" else cfg.seed + 1)
 
 
+@torch.no_grad()
 def validate(model: nn.Module, sampler: ShardSampler, cfg: TrainConfig, device: torch.device) -> dict[str, float]:
     """Occupancy BCE and IoU on the validation batches, the contrastive loss, and the mean
     cosine between descriptors of the same points in the two rotated copies."""
