@@ -122,6 +122,8 @@ def test_geom_recovers_a_known_transform(mug_cloud):
     decoy = np.asarray(make_object("bowl", 1_000_002).mesh.sample(1500, seed=5))
     res = register_to_demos(transform_points(T, cloud), [prepare(decoy), prepare(cloud)])
     assert res.demo_index == 1, "best-fitting demo wins"
+    assert res.transforms.shape == (2, 4, 4) and res.fitnesses.shape == (2,)
+    np.testing.assert_array_equal(res.transforms[1], res.T_demo_test)
     T_test_demo = invert_T(res.T_demo_test)
     assert np.linalg.norm(T_test_demo[:3, 3] - T[:3, 3]) < 0.005
     assert rotation_angle_deg(T_test_demo[:3, :3], T[:3, :3]) < 5.0

@@ -47,6 +47,9 @@ class GeomResult:
     inlier_rmse_m: float
     demo_index: int
     fitnesses: np.ndarray
+    """ICP fitness of each demo's registration."""
+    transforms: np.ndarray
+    """(D, 4, 4) each demo's ``T_demo_test``."""
 
 
 @dataclass
@@ -107,4 +110,4 @@ def register_to_demos(cloud: np.ndarray, demos: Sequence[PreparedCloud], config:
     fitness = np.array([f[1] for f in fits])
     best = int(np.argmax(fitness))
     T, fit, rmse = fits[best]
-    return GeomResult(T, fit, rmse, best, fitness)
+    return GeomResult(T, fit, rmse, best, fitness, np.stack([f[0] for f in fits]))
