@@ -80,15 +80,17 @@ def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom,
 
 def test_table_renders_the_papers_layout():
     summary = {"pose": "upright", "method": "lndf", "task": "mug_rack", "test_class": "mug",
-               "grasp": 0.9, "place": 0.8, "overall": 0.7}
+               "grasp": 0.9, "place": 0.8, "overall": 0.7, "trials": 40}
     table = render_table([summary])
     lines = table.splitlines()
     header = next(line for line in lines if line.startswith("| method"))
     assert [c.strip() for c in header.split("|")[3:-1]] == [label for _, _, label in COLUMNS]
     rows = [line for line in lines if line.startswith("| L-NDF")]
-    assert len(rows) == 6, "G/P/O for two pose kinds"
+    assert len(rows) == 8, "G/P/O and the trial count for two pose kinds"
     assert "0.900 (1.000)" in rows[0] and "0.700 (0.995)" in rows[2]
     assert rows[1].split("|")[-2].strip() == "–", "handle grasp has no place step"
+    counts = [c.strip() for c in rows[3].split("|")[3:-1]]
+    assert counts[0] == "40" and set(counts[1:]) == {"·"}, "n counts trials where there is a run"
 
 
 def test_bad_inputs(tmp_path, bottle_demos):

@@ -65,8 +65,9 @@ def _cell(ours: float | None, paper: float | None) -> str:
 
 
 def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=("geom", "ndf", "lndf")) -> str:
-    """Markdown in the paper's Table I layout: one table per pose kind, rows method x metric,
-    columns the 12 task/class pairs; each cell "ours (paper)", "·" where we have no run."""
+    """Markdown in the paper's Table I layout: one table per pose kind, rows method x metric
+    (and the trial count n), columns the 12 task/class pairs; each cell "ours (paper)", "·"
+    where we have no run."""
     index = {(s["pose"], s["method"], s["task"], s["test_class"]): s for s in summaries}
     out = []
     for pose in poses:
@@ -81,6 +82,9 @@ def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=
                     ours = None if s is None else s.get(key)
                     cells.append(_cell(ours, PAPER[pose][method][metric][i]))
                 out.append(f"| {METHOD_LABELS[method]} | {metric} | " + " | ".join(cells) + " |")
+            counts = [index.get((pose, method, task, cls), {}).get("trials") for task, cls, _ in COLUMNS]
+            out.append(f"| {METHOD_LABELS[method]} | n | " + " | ".join("·" if n is None else str(n) for n in counts) + " |")
         out.append("")
-    out.append("Cells: our success rate (the paper's in parentheses); · = not run yet, – = no place step.")
+    out.append("Cells: our success rate (the paper's in parentheses); n = our trials in the column (the paper's: 200); "
+               "· = not run yet, – = no place step.")
     return "\n".join(out)
