@@ -5,7 +5,7 @@ minimum; if not, the descriptors themselves prefer the wrong pose. Success label
 eval's own trial records when ``--records`` names them (same seed, same trials).
 
     .venv/bin/python scripts/energy_at_oracle.py --task mug_rack --test-class mug --pose arbitrary \\
-        --step place --trials 20 --records runs/table1/arbitrary/lndf/mug_rack__mug/trials.jsonl
+        --step place --trials 20 --records docs/table1/records/arbitrary/lndf/mug_rack__mug/trials.jsonl
 """
 
 from __future__ import annotations

@@ -86,7 +86,6 @@ def training_step(model: nn.Module, batch: Batch, cfg: TrainConfig, stage: str, 
     return occ + cfg.contrast_weight * lat, {"occ_loss": float(occ.detach()), "contrast_loss": float(lat.detach())}
 
 
-@torch.no_grad()
 def data_sampler(cfg: TrainConfig, data_root: Path, split: str, *, cloud_fn: CloudFn | None = None,
                  progress: bool = True) -> ShardSampler:
     """The training (``split="train"``) or validation batches of a config, generating its shards
