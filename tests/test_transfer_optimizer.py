@@ -10,7 +10,7 @@ from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, random_rotation, rotation_angle_deg, transform_points
 from lndf.model import NDFConfig, NDFNet
 from lndf.objects.families import make_object
-from lndf.transfer.geom import prepare, register_to_demos
+from lndf.transfer.geom import GeomConfig, prepare, register_to_demos
 from lndf.transfer.optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose, query_pose_energies
 from lndf.transfer.query_points import grasp_query_set, place_query_set
 
@@ -127,6 +127,38 @@ def test_geom_recovers_a_known_transform(mug_cloud):
     T_test_demo = invert_T(res.T_demo_test)
     assert np.linalg.norm(T_test_demo[:3, 3] - T[:3, 3]) < 0.005
     assert rotation_angle_deg(T_test_demo[:3, :3], T[:3, :3]) < 5.0
+
+
+_GEOM_IN_A_FRESH_PROCESS = """
+import json, sys
+import numpy as np
+from lndf.objects.families import make_object
+from lndf.transfer.geom import GeomConfig, prepare, register_to_demos
+
+def half(category, seed):  # a partial view: the half facing +x
+    pts = np.asarray(make_object(category, seed).mesh.sample(8000, seed=seed))
+    return pts[pts[:, 0] > np.median(pts[:, 0])]
+
+demos = [prepare(half("bottle", 1_000_000 + i)) for i in range(2)]
+res = register_to_demos(half("bottle", 1_000_036), demos, GeomConfig(ransac_max_iterations=20_000, seed=1))
+print(json.dumps(res.transforms.tolist()))
+"""
+
+
+def test_geom_is_repeatable_across_processes():
+    """Same seed, same registration, in every process: RANSAC runs on one thread. (On two, this
+    case gives one of two answers by thread timing — measured 2 of 5 runs differing — so a
+    baseline trial could not be rerun, nor an eval resumed, to the same records.)"""
+    import subprocess
+    import sys
+
+    runs = [subprocess.Popen([sys.executable, "-c", _GEOM_IN_A_FRESH_PROCESS], stdout=subprocess.PIPE, text=True)
+            for _ in range(4)]
+    outputs = [run.communicate(timeout=300)[0] for run in runs]
+    assert all(run.returncode == 0 for run in runs)
+    assert len(set(outputs)) == 1, "every process registered the same way"
+    with pytest.raises(ParameterError, match="threads"):
+        GeomConfig(threads=0)
 
 
 def test_query_sets():

@@ -36,6 +36,13 @@ class GeomConfig:
     """Point-to-plane ICP correspondence distance (the reference's 0.05 x voxel: very strict, so
     ICP rarely moves the RANSAC pose, and its fitness, which picks the demo, is a small number)."""
     seed: int = 0
+    threads: int = 1
+    """Open3D threads for RANSAC. One makes a registration repeatable: with more, Open3D's
+    RANSAC draws its samples across threads and its answer depends on their timing."""
+
+    def __post_init__(self) -> None:
+        if self.threads < 1:
+            raise ParameterError(f"Geom threads must be >= 1, got {self.threads}")
 
 
 @dataclass
@@ -104,7 +111,9 @@ def register_to_demos(cloud: np.ndarray, demos: Sequence[PreparedCloud], config:
     if len(demos) == 0:
         raise ParameterError("Geom transfer needs at least one demo cloud")
     cfg = config or GeomConfig()
-    _o3d().utility.random.seed(cfg.seed)
+    o3d = _o3d()
+    o3d.utility.set_max_threads(cfg.threads)
+    o3d.utility.random.seed(cfg.seed)
     source = prepare(cloud, cfg)
     fits = [_register(source, demo, cfg) for demo in demos]
     fitness = np.array([f[1] for f in fits])
