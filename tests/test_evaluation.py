@@ -30,11 +30,14 @@ def cheap_geom(monkeypatch):
     from lndf.transfer.geom import GeomConfig
     from lndf.transfer.transfer import Transferer
 
-    def init(task, method, demos, checkpoint, seed):
-        runner._WORKER["transferer"] = Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
-                                                  geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed))
+    def cheap(task, method, demos, checkpoint, seed):
+        import torch
 
-    monkeypatch.setattr(runner, "_init_worker", init)
+        torch.set_num_threads(1)  # as make_transferer does: Open3D's RANSAC shares torch's OpenMP threads
+        return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
+                          geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed))
+
+    monkeypatch.setattr(runner, "make_transferer", cheap)
 
 
 def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom, monkeypatch):
@@ -78,6 +81,63 @@ def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom,
         Eval(out=tmp_path / "empty", suite="table1", report_only=True, methods=("geom",), poses=("upright",)).run()
 
 
+def _without_timing(record):
+    """A record less its wall-clock times, which are all that may differ between two runs."""
+    if isinstance(record, dict):
+        return {k: _without_timing(v) for k, v in record.items() if k != "seconds"}
+    return record
+
+
+def test_one_pool_for_many_columns_gives_the_same_trials(tmp_path, bottle_demos, cheap_geom):
+    """A suite's columns share one pool of worker processes; a trial's record does not depend on
+    the pool, the worker it landed on or what that worker ran before."""
+    from lndf.evaluation.runner import evaluate_many
+
+    cfg = dict(task="bottle_shelf", method="geom", test_class="bottle", demos=bottle_demos, seed=3)
+    alone = evaluate(EvalConfig(pose="upright", trials=2, out=tmp_path / "alone", workers=1, **cfg), progress=False)
+    upright, arbitrary = evaluate_many([EvalConfig(pose="upright", trials=2, out=tmp_path / "up", **cfg),
+                                        EvalConfig(pose="arbitrary", trials=1, out=tmp_path / "arb", **cfg)],
+                                       workers=2, progress=False)
+    assert (upright["trials"], arbitrary["trials"]) == (2, 1)
+    assert {k: upright[k] for k in ("grasp", "place", "overall")} == {k: alone[k] for k in ("grasp", "place", "overall")}
+    read = lambda folder: sorted((json.loads(line) for line in (tmp_path / folder / "trials.jsonl").open()),  # noqa: E731
+                                 key=lambda r: r["trial"])
+    assert [_without_timing(r) for r in read("up")] == [_without_timing(r) for r in read("alone")]
+    assert read("arb")[0]["object"] == read("up")[0]["object"], "the same object, ..."
+    assert read("arb")[0]["T_world_obj"] != read("up")[0]["T_world_obj"], "... in its own pose"
+    assert (tmp_path / "arb" / "table.md").is_file() and (tmp_path / "up" / "bars.png").is_file()
+
+
+def test_many_columns_grow_evenly_and_resume_after_an_interruption(tmp_path, monkeypatch):
+    """Trials go out round-robin over the columns; an interrupted run keeps what landed, and the
+    rerun runs only the rest."""
+    from lndf.evaluation.runner import evaluate_many
+
+    ran = []
+
+    def fake_trial(spec, transferer):
+        if len(ran) == 5:
+            raise KeyboardInterrupt
+        ran.append((spec.test_class, spec.trial))
+        return {"trial": spec.trial, "grasp": {"success": spec.trial % 2 == 0, "reason": "ok"}, "overall": False}
+
+    monkeypatch.setattr(runner, "make_transferer", lambda *key: key)
+    monkeypatch.setattr(runner, "run_trial", fake_trial)
+    cfgs = [EvalConfig("handle_grasp", "geom", "upright", 3, tmp_path / cls, cls, workers=1) for cls in ("mug", "bowl_handle")]
+    with pytest.raises(KeyboardInterrupt):
+        evaluate_many(cfgs, workers=1, progress=False)
+    assert ran == [("mug", 0), ("bowl_handle", 0), ("mug", 1), ("bowl_handle", 1), ("mug", 2)]
+    assert json.loads((tmp_path / "mug" / "summary.json").read_text())["trials"] == 3, "a finished column reports at once"
+    assert not (tmp_path / "bowl_handle" / "summary.json").exists()
+    ran.clear()
+    monkeypatch.setattr(runner, "run_trial", lambda spec, t: ran.append((spec.test_class, spec.trial)) or
+                        {"trial": spec.trial, "grasp": {"success": True, "reason": "ok"}, "overall": True})
+    mug, bowl = evaluate_many(cfgs, workers=1, progress=False)
+    assert ran == [("bowl_handle", 2)], "only the trial the interruption cut off"
+    assert (mug["trials"], bowl["trials"]) == (3, 3)
+    assert mug["grasp"] == round(2 / 3, 4) and bowl["grasp"] == round(2 / 3, 4)
+
+
 def test_table_renders_the_papers_layout():
     summary = {"pose": "upright", "method": "lndf", "task": "mug_rack", "test_class": "mug",
                "grasp": 0.9, "place": 0.8, "overall": 0.7, "trials": 40}
@@ -113,8 +173,6 @@ def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_de
     import lndf.dataset.generate as gen
     from lndf.dataset import load_demos
 
-    monkeypatch.setattr(gen, "_init", lambda *args: runner._init_worker(*args) or
-                        gen._WORKER.update(transferer=runner._WORKER["transferer"]))
     report = gen.generate_dataset(gen.GenerateConfig("bottle_shelf", "bottle", 2, tmp_path / "gen", method="geom",
                                                      demos=bottle_demos, workers=1, seed=5, max_attempts=6),
                                   progress=False)

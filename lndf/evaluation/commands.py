@@ -43,7 +43,8 @@ class Eval:
     checkpoint: Path | None = None
     """Network checkpoint; default: the shipped one for the method."""
     suite: Literal["table1"] | None = None
-    """Run every column of the paper's Table I."""
+    """Run every column of the paper's Table I, all through one pool of --workers processes,
+    trials round-robin over the columns (stopping early leaves every column grown evenly)."""
     methods: tuple[MethodName, ...] = ("lndf", "ndf", "geom")
     """With --suite: methods to run."""
     poses: tuple[PoseName, ...] = ("upright", "arbitrary")
@@ -54,7 +55,7 @@ class Eval:
     def run(self) -> int:
         from lndf.errors import ParameterError
         from lndf.evaluation.paper import COLUMNS, render_table
-        from lndf.evaluation.runner import EvalConfig, evaluate, gather, plot_table1
+        from lndf.evaluation.runner import EvalConfig, evaluate, evaluate_many, gather, plot_table1
 
         if self.suite is None:
             if self.task is None:
@@ -63,15 +64,13 @@ class Eval:
                                           self.objects, self.demos, self.checkpoint, self.workers, self.seed))
             print(json.dumps(summary))
             return 0
-        summaries = []
-        for pose in self.poses:
-            for method in self.methods:
-                for task, cls, label in COLUMNS:
-                    cfg = EvalConfig(task, method, pose, self.trials, self.out / pose / method / f"{task}__{cls}", cls,
-                                     None, self.demos, self.checkpoint, self.workers, self.seed)
-                    summary = gather(cfg) if self.report_only else evaluate(cfg)
-                    if summary is not None:
-                        summaries.append(summary)
+        cfgs = [EvalConfig(task, method, pose, self.trials, self.out / pose / method / f"{task}__{cls}", cls,
+                           None, self.demos, self.checkpoint, self.workers, self.seed)
+                for pose in self.poses for method in self.methods for task, cls, _ in COLUMNS]
+        if self.report_only:
+            summaries = [s for s in map(gather, cfgs) if s is not None]
+        else:
+            summaries = evaluate_many(cfgs, self.workers)
         if not summaries:
             raise ParameterError(f"{self.out}: no finished trials to report")
         table = render_table(summaries, poses=self.poses, methods=self.methods)

@@ -21,7 +21,7 @@ from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import paper_value, render_table
 from lndf.evaluation.trial import TrialSpec, run_trial
 
-__all__ = ["EvalConfig", "evaluate", "gather", "load_task_demos", "make_transferer", "plot_table1", "summarise",
+__all__ = ["EvalConfig", "evaluate", "evaluate_many", "gather", "load_task_demos", "make_transferer", "plot_table1", "summarise",
            "write_report"]
 
 
@@ -89,7 +89,9 @@ def load_task_demos(task: str, demos: Path | None = None) -> list:
 def make_transferer(task: str, method: str, demos: str | Path | None = None, checkpoint: str | Path | None = None,
                     seed: int = 0):
     """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
-    unless given), single-threaded torch (one per worker process)."""
+    unless given), single-threaded (one per worker process). One thread also keeps Geom
+    deterministic: Open3D's RANSAC runs on the OpenMP threads torch sets, and its answer
+    depends on how many there are."""
     import torch
 
     from lndf.transfer.transfer import Transferer
@@ -103,18 +105,22 @@ def make_transferer(task: str, method: str, demos: str | Path | None = None, che
     return Transferer(task, load_task_demos(task, None if demos is None else Path(demos)), method, model, seed=seed)
 
 
-_WORKER: dict[str, Any] = {}
+TransfererKey = tuple  # make_transferer's arguments: (task, method, demos, checkpoint, seed)
+_WORKER_TRANSFERERS: dict[TransfererKey, Any] = {}
+"""A worker process's transferers, built on first use: one pool serves every column of a suite."""
 
 
-def _init_worker(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int) -> None:
-    _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed)
-
-
-def _worker_trial(spec: TrialSpec) -> dict:
+def _run_spec(transferers: dict, key: TransfererKey, spec: TrialSpec) -> dict:
+    if key not in transferers:
+        transferers[key] = make_transferer(*key)
     try:
-        return run_trial(spec, _WORKER["transferer"])
+        return run_trial(spec, transferers[key])
     except LndfError as exc:
         return {"trial": spec.trial, "error": str(exc), "grasp": {"success": False, "reason": "error"}, "overall": False}
+
+
+def _worker_trial(key: TransfererKey, spec: TrialSpec) -> dict:
+    return _run_spec(_WORKER_TRANSFERERS, key, spec)
 
 
 def _read_records(path: Path) -> dict[int, dict]:
@@ -221,7 +227,7 @@ def gather(cfg: EvalConfig) -> dict | None:
     records = _read_records(Path(cfg.out) / "trials.jsonl")
     if not records:
         return None
-    return summarise(cfg, [records[i] for i in sorted(records) if i < cfg.trials])
+    return summarise(cfg, _finished(cfg, records))
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -281,10 +287,9 @@ def _same_settings(stored: dict, current: dict) -> bool:
     return filled(stored, current) == current
 
 
-def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
-    """Run (or resume) the evaluation described by ``cfg``; returns the summary."""
-    from tqdm import tqdm
-
+def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec]]:
+    """Check ``cfg`` against the settings its folder was started with; the finished records and
+    the trials still to run."""
     cfg.validate()
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -296,37 +301,78 @@ def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
     _atomic_write(config_path, json.dumps(cfg_json, indent=1))
     log_path = out / "trials.jsonl"
     done = _read_records(log_path)
+    if log_path.exists() and log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
+        with open(log_path, "a") as log:
+            log.write("\n")  # end a line cut short by an interruption, so the next record starts clean
     todo = [TrialSpec(cfg.task, cfg.method, cfg.pose, i, cfg.seed, cfg.test_class,
                       None if cfg.objects_dir is None else str(cfg.objects_dir))
             for i in range(cfg.trials) if i not in done]
-    init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
+    return done, todo
+
+
+def _transferer_key(cfg: EvalConfig) -> TransfererKey:
+    return (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
             None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed)
-    if todo:
-        # Prepare the demos once in this process, so workers do not race to generate them.
-        load_task_demos(cfg.task, cfg.demos)
-        bar = tqdm(total=cfg.trials, initial=len(done), desc=f"{cfg.task}/{cfg.method}/{cfg.test_class or 'objects'}/{cfg.pose}",
-                   unit="trial", disable=not progress)
-        if log_path.exists() and log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
-            with open(log_path, "a") as log:
-                log.write("\n")  # end a line cut short by an interruption, so the next record starts clean
-        with open(log_path, "a") as log:
-            if cfg.workers == 1:
-                _init_worker(*init)
-                results = (_worker_trial(s) for s in todo)
-                for record in results:
-                    log.write(json.dumps(record) + "\n")
-                    log.flush()
-                    done[record["trial"]] = record
-                    bar.update(1)
+
+
+def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -> list[dict]:
+    """Run (or resume) several evaluations through one pool of ``workers`` processes; returns
+    their summaries in order. Trials go out round-robin (trial 0 of every column, then trial 1,
+    ...), so an interrupted run leaves the columns evenly grown, and no worker idles at the end
+    of a column while another finishes it. A column's report is written when its last trial
+    lands."""
+    from tqdm import tqdm
+
+    if workers < 1:
+        raise ParameterError("workers must be >= 1")
+    prepared = [_prepare(cfg) for cfg in cfgs]  # every config is checked before any trial runs
+    left = [len(todo) for _, todo in prepared]
+    summaries: dict[int, dict] = {}
+    jobs = [(c, todo[i]) for i in range(max(left, default=0)) for c, (_, todo) in enumerate(prepared) if i < len(todo)]
+    if jobs:
+        for task, demos in dict.fromkeys((cfg.task, cfg.demos) for cfg in cfgs):
+            load_task_demos(task, demos)  # default demos are generated here once, not raced for by workers
+        label = lambda cfg: f"{cfg.task}/{cfg.method}/{cfg.test_class or 'objects'}/{cfg.pose}"  # noqa: E731
+        finished = sum(i < cfg.trials for cfg, (done, _) in zip(cfgs, prepared) for i in done)
+        bar = tqdm(total=finished + len(jobs), initial=finished, unit="trial", disable=not progress,
+                   desc=label(cfgs[0]) if len(cfgs) == 1 else f"{len(cfgs)} columns")
+        logs = [open(Path(cfg.out) / "trials.jsonl", "a") for cfg in cfgs]
+        try:
+            def land(c: int, record: dict) -> None:
+                logs[c].write(json.dumps(record) + "\n")
+                logs[c].flush()
+                prepared[c][0][record["trial"]] = record
+                left[c] -= 1
+                if left[c] == 0:
+                    summaries[c] = write_report(cfgs[c], _finished(cfgs[c], prepared[c][0]))
+                bar.set_postfix_str(label(cfgs[c]), refresh=False)
+                bar.update(1)
+
+            if workers == 1:
+                transferers: dict = {}
+                for c, spec in jobs:
+                    land(c, _run_spec(transferers, _transferer_key(cfgs[c]), spec))
             else:
-                with ProcessPoolExecutor(max_workers=cfg.workers, initializer=_init_worker, initargs=init) as pool:
-                    futures = [pool.submit(_worker_trial, s) for s in todo]
-                    for fut in as_completed(futures):
-                        record = fut.result()
-                        log.write(json.dumps(record) + "\n")
-                        log.flush()
-                        done[record["trial"]] = record
-                        bar.update(1)
-        bar.close()
-    records = [done[i] for i in sorted(done) if i < cfg.trials]
-    return write_report(cfg, records)
+                with ProcessPoolExecutor(max_workers=workers) as pool:
+                    futures = {pool.submit(_worker_trial, _transferer_key(cfgs[c]), spec): c for c, spec in jobs}
+                    try:
+                        for fut in as_completed(futures):
+                            land(futures[fut], fut.result())
+                    except BaseException:
+                        pool.shutdown(wait=False, cancel_futures=True)  # an interrupted run stops, not drains
+                        raise
+        finally:
+            for log in logs:
+                log.close()
+            bar.close()
+    return [summaries[c] if c in summaries else write_report(cfg, _finished(cfg, prepared[c][0]))
+            for c, cfg in enumerate(cfgs)]
+
+
+def _finished(cfg: EvalConfig, done: dict[int, dict]) -> list[dict]:
+    return [done[i] for i in sorted(done) if i < cfg.trials]
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
+    """Run (or resume) the evaluation described by ``cfg``; returns the summary."""
+    return evaluate_many([cfg], cfg.workers, progress)[0]
