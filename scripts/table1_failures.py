@@ -1,4 +1,5 @@
-"""Why the Table I trials failed: per column, the grasp and place failure reasons, the lax
+"""Why the Table I trials failed: first the overall successes per column as counts (k/n: the
+baselines' columns are short), then per column the grasp and place failure reasons, the lax
 (reference-style) place rate beside our strict one, and the median pose error to the nearest
 oracle grasp / placement of the failed trials. Reads the suite's output folder.
 
@@ -13,7 +14,35 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from lndf.evaluation.paper import COLUMNS, METHOD_LABELS
+from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value
+from lndf.evaluation.runner import read_records
+
+METHODS = ("lndf", "ndf", "geom")
+POSES = ("upright", "arbitrary")
+
+
+def _columns(root: Path, pose: str, method: str):
+    """(label, records) of each Table I column with finished trials."""
+    for task, cls, label in COLUMNS:
+        records = read_records(root / pose / method / f"{task}__{cls}" / "trials.jsonl")
+        yield task, cls, label, [records[i] for i in sorted(records)]
+
+
+def _rate(value: float | None) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
+def _counts_table(root: Path) -> str:
+    lines = ["### Overall successes (successes / trials; the paper's rate over 200 in parentheses)\n",
+             "| | " + " | ".join(label for _, _, label in COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
+    for pose in POSES:
+        for method in METHODS:
+            cells = [f"{sum(bool(r.get('overall')) for r in records)}/{len(records)} "
+                     f"({_rate(paper_value(pose, method, 'O', task, cls))})" if records else "·"
+                     for task, cls, _, records in _columns(root, pose, method)]
+            if set(cells) != {"·"}:
+                lines.append(f"| {pose}, {METHOD_LABELS[method]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _median_error(records: list[dict], key: str) -> str:
@@ -33,14 +62,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("root", type=Path)
     args = parser.parse_args()
-    for pose in ("upright", "arbitrary"):
+    print(_counts_table(args.root))
+    for pose in POSES:
         rows = []
-        for method in ("lndf", "ndf", "geom"):
-            for task, cls, label in COLUMNS:
-                path = args.root / pose / method / f"{task}__{cls}" / "trials.jsonl"
-                if not path.exists():
-                    continue
-                records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        for method in METHODS:
+            for _, _, label, records in _columns(args.root, pose, method):
                 if not records:
                     continue
                 n = len(records)

@@ -21,8 +21,8 @@ from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import paper_value, render_table
 from lndf.evaluation.trial import TrialSpec, run_trial
 
-__all__ = ["EvalConfig", "evaluate", "evaluate_many", "gather", "load_task_demos", "make_transferer", "plot_table1", "summarise",
-           "write_report"]
+__all__ = ["EvalConfig", "evaluate", "evaluate_many", "gather", "load_task_demos", "make_transferer", "plot_table1",
+           "read_records", "summarise", "write_report"]
 
 
 @dataclass(frozen=True)
@@ -123,7 +123,8 @@ def _worker_trial(key: TransfererKey, spec: TrialSpec) -> dict:
     return _run_spec(_WORKER_TRANSFERERS, key, spec)
 
 
-def _read_records(path: Path) -> dict[int, dict]:
+def read_records(path: Path) -> dict[int, dict]:
+    """A column's ``trials.jsonl`` by trial number (a line cut short by an interruption is skipped)."""
     records = {}
     if path.exists():
         for line in path.read_text().splitlines():
@@ -224,7 +225,7 @@ def plot_table1(summaries: list[dict], pose: str, methods, path: Path) -> None:
 
 def gather(cfg: EvalConfig) -> dict | None:
     """The summary of the trials already in ``cfg.out`` (None if there are none); runs nothing."""
-    records = _read_records(Path(cfg.out) / "trials.jsonl")
+    records = read_records(Path(cfg.out) / "trials.jsonl")
     if not records:
         return None
     return summarise(cfg, _finished(cfg, records))
@@ -300,7 +301,7 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec]]:
         raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
     _atomic_write(config_path, json.dumps(cfg_json, indent=1))
     log_path = out / "trials.jsonl"
-    done = _read_records(log_path)
+    done = read_records(log_path)
     if log_path.exists() and log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
         with open(log_path, "a") as log:
             log.write("\n")  # end a line cut short by an interruption, so the next record starts clean
