@@ -31,9 +31,6 @@ def cheap_geom(monkeypatch):
     from lndf.transfer.transfer import Transferer
 
     def cheap(task, method, demos, checkpoint, seed):
-        import torch
-
-        torch.set_num_threads(1)  # as make_transferer does: Open3D's RANSAC shares torch's OpenMP threads
         return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
                           geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed))
 

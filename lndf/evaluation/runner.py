@@ -89,9 +89,8 @@ def load_task_demos(task: str, demos: Path | None = None) -> list:
 def make_transferer(task: str, method: str, demos: str | Path | None = None, checkpoint: str | Path | None = None,
                     seed: int = 0):
     """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
-    unless given), single-threaded (one per worker process). One thread also keeps Geom
-    deterministic: Open3D's RANSAC runs on the OpenMP threads torch sets, and its answer
-    depends on how many there are."""
+    unless given), single-threaded torch (one per worker process; Geom's Open3D threads are
+    ``GeomConfig.threads``, also one)."""
     import torch
 
     from lndf.transfer.transfer import Transferer
