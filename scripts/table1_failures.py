@@ -9,20 +9,18 @@ oracle grasp / placement of the failed trials. Reads the suite's output folder.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 from collections import Counter
 from pathlib import Path
 
 from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value
 from lndf.evaluation.runner import read_records
-
-METHODS = ("lndf", "ndf", "geom")
-POSES = ("upright", "arbitrary")
+from lndf.sim.poses import POSE_KINDS as POSES
+from lndf.transfer.transfer import METHODS
 
 
 def _columns(root: Path, pose: str, method: str):
-    """(label, records) of each Table I column with finished trials."""
+    """(task, class, label, records in trial order) of every Table I column; no records where none ran."""
     for task, cls, label in COLUMNS:
         records = read_records(root / pose / method / f"{task}__{cls}" / "trials.jsonl")
         yield task, cls, label, [records[i] for i in sorted(records)]
