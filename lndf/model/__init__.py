@@ -1,6 +1,7 @@
-"""Descriptor-field networks: L-NDF (local, ConvONet-style) and the NDF vector-neuron baseline.
+"""Descriptor-field networks: L-NDF (local, ConvONet-style), the NDF vector-neuron baseline and
+E-L-NDF (local, metric and SE(3)-invariant by construction).
 
-Both share one interface::
+All share one interface::
 
     model = load_model()                      # the shipped default L-NDF checkpoint
     latent = model.encode(cloud)              # cloud: (B, N, 3) tensor, metres
@@ -18,6 +19,7 @@ from lndf.model.checkpoint import (
     read_checkpoint,
     save_checkpoint,
 )
+from lndf.model.elndf_net import ELNDFConfig, ELNDFNet
 from lndf.model.field import FieldOutput, Latent
 from lndf.model.lndf_net import LNDFConfig, LNDFNet
 from lndf.model.ndf_net import NDFConfig, NDFNet
@@ -26,6 +28,8 @@ __all__ = [
     "CHECKPOINT_FORMAT_VERSION",
     "MODEL_KINDS",
     "CheckpointError",
+    "ELNDFConfig",
+    "ELNDFNet",
     "FieldOutput",
     "Latent",
     "LNDFConfig",

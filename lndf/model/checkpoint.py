@@ -14,6 +14,7 @@ import torch
 from torch import nn
 
 from lndf.errors import LndfError
+from lndf.model.elndf_net import ELNDFConfig, ELNDFNet
 from lndf.model.lndf_net import LNDFConfig, LNDFNet
 from lndf.model.ndf_net import NDFConfig, NDFNet
 
@@ -31,8 +32,8 @@ __all__ = [
 
 CHECKPOINT_FORMAT = "lndf-studio-checkpoint"
 CHECKPOINT_FORMAT_VERSION = 1
-MODEL_KINDS = ("lndf", "ndf")
-_CONFIGS = {"lndf": (LNDFConfig, LNDFNet), "ndf": (NDFConfig, NDFNet)}
+MODEL_KINDS = ("lndf", "ndf", "elndf")
+_CONFIGS = {"lndf": (LNDFConfig, LNDFNet), "ndf": (NDFConfig, NDFNet), "elndf": (ELNDFConfig, ELNDFNet)}
 _ASSETS = Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
 
 
@@ -40,8 +41,9 @@ class CheckpointError(LndfError):
     """A checkpoint file that is missing, unreadable or of an unknown format."""
 
 
-def build_model(kind: str, config: dict[str, Any] | LNDFConfig | NDFConfig | None = None) -> nn.Module:
-    """A fresh network of ``kind`` ("lndf" or "ndf") from a config object or its dict."""
+def build_model(kind: str, config: dict[str, Any] | LNDFConfig | NDFConfig | ELNDFConfig | None = None
+                ) -> nn.Module:
+    """A fresh network of ``kind`` (one of ``MODEL_KINDS``) from a config object or its dict."""
     if kind not in _CONFIGS:
         raise CheckpointError(f"unknown model kind {kind!r}; choose one of {', '.join(MODEL_KINDS)}")
     config_cls, net_cls = _CONFIGS[kind]

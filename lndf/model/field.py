@@ -2,8 +2,9 @@
 
 A network maps an observed cloud ``P`` (B, N, 3, metres, any frame) to a :class:`Latent`, then
 answers queries ``x`` (B, ..., 3, same frame) with occupancy logits and unit descriptors
-``f(x | P)``. Both networks centre on the cloud mean internally, so ``f(x + t | P + t)`` equals
-``f(x | P)`` exactly; rotation consistency is built in (NDF) or learned (L-NDF).
+``f(x | P)``. The networks centre on the cloud mean internally, so ``f(x + t | P + t)`` equals
+``f(x | P)`` exactly (E-L-NDF reads only offsets between points); rotation consistency is built
+in (NDF, E-L-NDF) or learned (L-NDF).
 """
 
 from __future__ import annotations
@@ -20,20 +21,25 @@ __all__ = ["Latent", "FieldOutput", "check_cloud", "check_queries"]
 @dataclass
 class Latent:
     """An encoded cloud. ``centre_m`` (B, 3) is the cloud mean; ``features`` is the network's
-    code (L-NDF: a (B, C, R, R, R) volume; NDF: (B, C, 3) vector features); ``half_extent_m``
-    (B,) is the half side of the L-NDF grid cube (None for NDF)."""
+    code (L-NDF: a (B, C, R, R, R) volume; NDF: (B, C, 3) vector features; E-L-NDF: (B, N, C, 3)
+    per-point vector codes); ``half_extent_m`` (B,) is the half side of the L-NDF grid cube;
+    ``points_m`` (B, N, 3) the encoded cloud, which E-L-NDF's decoder reads (None otherwise)."""
 
     centre_m: torch.Tensor
     features: torch.Tensor
     half_extent_m: torch.Tensor | None = None
+    points_m: torch.Tensor | None = None
 
     @property
     def batch_size(self) -> int:
         return int(self.centre_m.shape[0])
 
     def detach(self) -> "Latent":
-        he = None if self.half_extent_m is None else self.half_extent_m.detach()
-        return Latent(self.centre_m.detach(), self.features.detach(), he)
+        def detached(t: torch.Tensor | None) -> torch.Tensor | None:
+            return None if t is None else t.detach()
+
+        return Latent(self.centre_m.detach(), self.features.detach(), detached(self.half_extent_m),
+                      detached(self.points_m))
 
 
 @dataclass

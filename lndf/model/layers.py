@@ -1,4 +1,5 @@
-"""Building blocks shared by the networks: residual MLP blocks and voxel scatter operations.
+"""Building blocks shared by the networks: residual MLP blocks, vector-neuron layers (3-vector
+features, rotation-equivariant by construction) and voxel scatter operations.
 
 Scatter uses torch's own ``scatter_reduce`` / ``index_add_`` (no torch-scatter), so the same code
 runs on CPU and CUDA.
@@ -9,7 +10,18 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["ResnetBlockFC", "voxel_index", "scatter_mean_to_grid", "local_max_pool"]
+__all__ = [
+    "ResnetBlockFC",
+    "VNLinear",
+    "VNLeakyReLU",
+    "VNLinearLeakyReLU",
+    "VNResnetBlockFC",
+    "voxel_index",
+    "scatter_mean_to_grid",
+    "local_max_pool",
+]
+
+_EPS = 1e-6
 
 
 class ResnetBlockFC(nn.Module):
@@ -30,6 +42,66 @@ class ResnetBlockFC(nn.Module):
         dx = self.fc_1(torch.relu(self.fc_0(torch.relu(x))))
         x_s = x if self.shortcut is None else self.shortcut(x)
         return x_s + dx
+
+
+class VNLinear(nn.Module):
+    """Linear map over the channel axis of vector features (..., C_in, 3) -> (..., C_out, 3).
+
+    Weights start N(0, 1/C_in), which keeps vector norms roughly constant from layer to layer.
+    PyTorch's default Linear init shrinks them about 3x in variance per layer, so after the
+    encoder's ~13 vector layers the latent is ~1e-5 and the decoder's <p, z> inputs carry no
+    signal at the start of training (measured: NDF's occupancy loss stalled near 0.65)."""
+
+    def __init__(self, c_in: int, c_out: int) -> None:
+        super().__init__()
+        self.map = nn.Linear(c_in, c_out, bias=False)
+        nn.init.normal_(self.map.weight, std=c_in ** -0.5)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.map(x.transpose(-1, -2)).transpose(-1, -2)
+
+
+class VNLeakyReLU(nn.Module):
+    """Vector-neuron leaky ReLU: the component of each vector against a learned direction is
+    removed where it points backwards (blended by ``negative_slope``)."""
+
+    def __init__(self, channels: int, negative_slope: float, dir_channels_in: int | None = None) -> None:
+        super().__init__()
+        self.map_to_dir = VNLinear(channels if dir_channels_in is None else dir_channels_in, channels)
+        self.negative_slope = negative_slope
+
+    def forward(self, x: torch.Tensor, d_source: torch.Tensor | None = None) -> torch.Tensor:
+        d = self.map_to_dir(x if d_source is None else d_source)
+        dot = (x * d).sum(-1, keepdim=True)
+        projected = x - dot / ((d * d).sum(-1, keepdim=True) + _EPS) * d
+        rectified = torch.where(dot >= 0, x, projected)
+        return self.negative_slope * x + (1 - self.negative_slope) * rectified
+
+
+class VNLinearLeakyReLU(nn.Module):
+    def __init__(self, c_in: int, c_out: int, negative_slope: float) -> None:
+        super().__init__()
+        self.map_to_feat = VNLinear(c_in, c_out)
+        self.act = VNLeakyReLU(c_out, negative_slope, dir_channels_in=c_in)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.act(self.map_to_feat(x), d_source=x)
+
+
+class VNResnetBlockFC(nn.Module):
+    def __init__(self, size_in: int, size_out: int, negative_slope: float) -> None:
+        super().__init__()
+        size_h = min(size_in, size_out)
+        self.actvn_0 = VNLeakyReLU(size_in, negative_slope)
+        self.fc_0 = VNLinear(size_in, size_h)
+        self.actvn_1 = VNLeakyReLU(size_h, negative_slope)
+        self.fc_1 = VNLinear(size_h, size_out)
+        nn.init.zeros_(self.fc_1.map.weight)
+        self.shortcut = None if size_in == size_out else VNLinear(size_in, size_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        dx = self.fc_1(self.actvn_1(self.fc_0(self.actvn_0(x))))
+        return (x if self.shortcut is None else self.shortcut(x)) + dx
 
 
 def voxel_index(u: torch.Tensor, resolution: int) -> torch.Tensor:
