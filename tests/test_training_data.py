@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
+from lndf.errors import ParameterError
 from lndf.objects.families import make_object
 from lndf.training.data import DataConfig, ShardSampler, generate_shards, load_shards, make_sample, surface_cloud
 
@@ -70,3 +73,43 @@ def test_batches_depend_only_on_seed_and_step(shards):
     b.batch(0)
     assert torch.equal(a.batch(7).queries, b.batch(7).queries)
     assert not torch.equal(a.batch(7).queries, a.batch(8).queries)
+
+
+def _upper_half_cloud(mesh, T_world_obj, seed):
+    """A pose-dependent partial cloud: the half of the surface above the object's centre in the
+    world, as a camera above would see more of the top."""
+    world = surface_cloud(mesh, T_world_obj, seed)
+    return world[world[:, 2] > np.median(world[:, 2])]
+
+
+def test_second_view_is_another_partial_cloud_in_the_first_frame():
+    cfg = DataConfig(objects_per_category=1, cloud_source="surface", cloud_points=300, queries_per_class=100,
+                     second_view=True, upright_fraction=0.0)
+    s = make_sample("mug", 5, np.random.default_rng(0), cfg, _upper_half_cloud)
+    T, obj = s["T_world_obj"], make_object("mug", 5)
+    for cloud in (s["cloud"], s["cloud2"]):  # both on the object's surface, in the queries' frame
+        pts_obj = ((cloud.astype(np.float64) + s["centre_world"]) - T[:3, 3]) @ T[:3, :3] / s["scale"]
+        _, dist, _ = obj.mesh.nearest.on_surface(pts_obj)
+        assert dist.max() < 1e-5
+    # a different pose saw a different part: many second-view points are far from the first view
+    gap = np.linalg.norm(s["cloud2"][:, None] - s["cloud"][None], axis=-1).min(axis=1)
+    assert (gap > 0.01).mean() > 0.2
+    # the plain config keeps its folder name (shards written before the field existed stay valid)
+    assert "second_view" not in str(CFG.fingerprint()) and CFG.fingerprint() != cfg.fingerprint()
+    assert "cloud2" not in make_sample("mug", 5, np.random.default_rng(0), CFG, surface_cloud)
+
+
+def test_cross_view_batches_swap_only_the_second_cloud(shards):
+    with_views = dataclasses.replace(shards, cloud2=shards.cloud[:, ::-1].copy())  # same points, other order
+    plain = ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0)
+    cross = ShardSampler(with_views, batch_size=3, cloud_points=200, queries_per_class=150, seed=0, cross_view=True)
+    a, b = plain.batch(4), cross.batch(4)
+    for name in ("cloud", "queries", "labels", "queries_rot", "R2"):
+        assert torch.equal(getattr(a, name), getattr(b, name))
+    # the second view is in the first copy's frame: where the two subsets share a stored point
+    # (about 2/3 of them here), the points coincide once R2 is undone
+    other = b.cloud_rot @ b.R2
+    shared = torch.cdist(other, a.cloud).min(dim=-1).values < 1e-5
+    assert shared.float().mean() > 0.4 and not torch.equal(a.cloud_rot, b.cloud_rot)
+    with pytest.raises(ParameterError, match="second views"):
+        ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0, cross_view=True)

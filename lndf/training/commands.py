@@ -11,14 +11,15 @@ import tyro
 
 @dataclass
 class TrainCommand:
-    """Train an L-NDF (or NDF baseline) network; resumable, logs and plots under --out."""
+    """Train a descriptor network (L-NDF, the NDF baseline or E-L-NDF); resumable, logs and plots
+    under --out."""
 
     out: Path
     """Run folder (checkpoints, train.csv, val.csv, loss.png)."""
     config: Literal["cpu", "paper"] = "cpu"
     """Named configuration: "cpu" (under an hour on 2 cores) or "paper" (the reference recipe)."""
-    model: Literal["lndf", "ndf"] = "lndf"
-    """Network to train."""
+    model: Literal["lndf", "ndf", "elndf"] = "lndf"
+    """Network to train: lndf (the paper's), ndf (baseline) or elndf (SE(3)-invariant, metric)."""
     steps: int | None = None
     """Override the config's total optimiser steps."""
     loss: Literal["distance", "hard", "occupancy"] | None = None
@@ -29,6 +30,9 @@ class TrainCommand:
     """Override the anchors per sample in the contrastive term (cpu: 64; the reference: 1)."""
     contrast_temperature: float | None = None
     """Override the temperature of the cosine logits (1.0 = the reference, none)."""
+    cross_view: bool | None = None
+    """Contrast two camera views of each object instead of two rotated copies of one view (the
+    training data then stores a second view per sample)."""
     max_minutes: float | None = None
     """Stop after this much training time (resumes included); default: the config's."""
     seed: int | None = None
@@ -47,13 +51,15 @@ class TrainCommand:
 
         import torch
 
-        from lndf.training.configs import get_config
+        from lndf.training.configs import cross_view_overrides, get_config
         from lndf.training.trainer import train
 
         if self.threads:
             torch.set_num_threads(self.threads)
         names = ("steps", "loss", "seed", "max_minutes", "contrast_weight", "contrast_anchors", "contrast_temperature")
         overrides = {k: getattr(self, k) for k in names if getattr(self, k) is not None}
+        if self.cross_view is not None:
+            overrides |= cross_view_overrides(get_config(self.config, self.model), self.cross_view)
         cfg = get_config(self.config, self.model, **overrides)
         summary = train(cfg, self.out, resume=self.resume, device=self.device, data_root=self.data_root)
         print(f"trained {summary.steps_done} steps in {summary.elapsed_s / 60:.1f} min -> {summary.out_dir / 'model.pt'}")
@@ -68,10 +74,12 @@ class ModelEvalCommand:
 
     checkpoint: Path | None = None
     """Checkpoint to evaluate (default: the shipped default of --kind)."""
-    kind: Literal["lndf", "ndf"] = "lndf"
+    kind: Literal["lndf", "ndf", "elndf"] = "lndf"
     """Which shipped default to use when --checkpoint is not given."""
     objects_per_category: int = 6
-    """Test-split objects per category."""
+    """Held-out objects per category."""
+    split: Literal["test", "val"] = "test"
+    """Objects from the test split, or "val" (seeds training never sees, to choose models on)."""
     cloud_source: Literal["cameras", "surface"] = "cameras"
     """Observed clouds: the four reference cameras, or complete surface samples."""
     seed: int = 0
@@ -86,7 +94,8 @@ class ModelEvalCommand:
 
         device = resolve_device(self.device)
         model = load_model(self.checkpoint, kind=self.kind, device=device)
-        cfg = EvalConfig(objects_per_category=self.objects_per_category, cloud_source=self.cloud_source, seed=self.seed)
+        cfg = EvalConfig(objects_per_category=self.objects_per_category, cloud_source=self.cloud_source, seed=self.seed,
+                         split=self.split)
         metrics = evaluate_model(model, cfg, device=device, progress=True)
         print(format_metrics(metrics))
         print(json.dumps({k: round(v, 5) for k, v in metrics.items()}))
@@ -99,7 +108,7 @@ class ModelInfoCommand:
 
     checkpoint: Path | None = None
     """Checkpoint to describe (default: the shipped default of --kind)."""
-    kind: Literal["lndf", "ndf"] = "lndf"
+    kind: Literal["lndf", "ndf", "elndf"] = "lndf"
     """Which shipped default to use when --checkpoint is not given."""
 
     def run(self) -> int:

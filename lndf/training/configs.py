@@ -10,23 +10,29 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 from lndf.errors import ParameterError
+from lndf.model.elndf_net import ELNDFConfig
 from lndf.model.lndf_net import LNDFConfig
 from lndf.model.ndf_net import NDFConfig
 from lndf.training.data import DataConfig
 
-__all__ = ["TrainConfig", "CONFIG_NAMES", "get_config", "config_from_dict"]
+__all__ = ["TrainConfig", "CONFIG_NAMES", "MODELS", "ModelName", "get_config", "config_from_dict",
+           "cross_view_overrides"]
 
 LOSSES = ("distance", "hard", "occupancy")
+MODELS = ("lndf", "ndf", "elndf")
+ModelName = Literal["lndf", "ndf", "elndf"]
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     """Everything a training run depends on; stored in every checkpoint."""
 
-    model: Literal["lndf", "ndf"] = "lndf"
-    """Which network to train."""
+    model: ModelName = "lndf"
+    """Which network to train: "lndf" (the paper's), "ndf" (the baseline) or "elndf" (local,
+    metric, SE(3)-invariant by construction)."""
     lndf: LNDFConfig = field(default_factory=LNDFConfig)
     ndf: NDFConfig = field(default_factory=NDFConfig)
+    elndf: ELNDFConfig = field(default_factory=ELNDFConfig)
     data: DataConfig = field(default_factory=DataConfig)
     val_data: DataConfig = field(default_factory=lambda: DataConfig(objects_per_category=20, split="val", seed=1))
     loss: Literal["distance", "hard", "occupancy"] = "distance"
@@ -49,6 +55,9 @@ class TrainConfig:
     contrast_others: int = 256
     """Occupied points besides the anchor in each contrastive row (the reference: 256)."""
     target_offset_m: float = 0.002
+    cross_view: bool = False
+    """The contrastive copy is a second camera view of the same object (``DataConfig.second_view``)
+    instead of a rotated copy of the same view, so positives differ in which points are missing."""
     cloud_points: int = 1000
     """Cloud points per training sample."""
     queries_per_class: int = 750
@@ -61,8 +70,8 @@ class TrainConfig:
     """Stop (with a checkpoint) once training has used this much wall time, resumes included."""
 
     def validate(self) -> "TrainConfig":
-        if self.model not in ("lndf", "ndf"):
-            raise ParameterError(f"model must be 'lndf' or 'ndf', got {self.model!r}")
+        if self.model not in MODELS:
+            raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if self.loss not in LOSSES:
             raise ParameterError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         for name in ("steps", "batch_size", "cloud_points", "queries_per_class", "val_every",
@@ -80,19 +89,22 @@ class TrainConfig:
         if self.uses_contrast and self.contrast_others + 1 > self.queries_per_class:
             raise ParameterError(f"contrast_others + 1 = {self.contrast_others + 1} exceeds "
                                  f"queries_per_class = {self.queries_per_class}")
+        if self.cross_view and not (self.data.second_view and self.val_data.second_view):
+            raise ParameterError("cross_view needs data and val_data with second_view=True")
         self.lndf.validate()
         self.ndf.validate()
+        self.elndf.validate()
         self.data.validate()
         self.val_data.validate()
         return self
 
     @property
     def uses_contrast(self) -> bool:
-        return self.model == "lndf" and self.loss != "occupancy"
+        return self.model != "ndf" and self.loss != "occupancy"
 
     @property
-    def model_config(self) -> LNDFConfig | NDFConfig:
-        return self.lndf if self.model == "lndf" else self.ndf
+    def model_config(self) -> LNDFConfig | NDFConfig | ELNDFConfig:
+        return getattr(self, self.model)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -101,7 +113,8 @@ class TrainConfig:
 def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     """Inverse of ``TrainConfig.to_dict`` (tuples restored)."""
     d = dict(d)
-    nested = {"lndf": LNDFConfig, "ndf": NDFConfig, "data": DataConfig, "val_data": DataConfig}
+    nested = {"lndf": LNDFConfig, "ndf": NDFConfig, "elndf": ELNDFConfig, "data": DataConfig,
+              "val_data": DataConfig}
     for key, cls in nested.items():
         if key in d:
             sub = dict(d[key])
@@ -123,14 +136,19 @@ def _cpu(model: str) -> TrainConfig:
     # run had after 132 minutes (docs/model.md). NDF trains on occupancy only, so it keeps the
     # reference's fields. 4000 L-NDF steps took 48 minutes with 2 threads on a quiet 2-core
     # machine (1.2-1.8 steps/s); the validation losses were flat from ~3000 steps on.
-    per_model = dict(steps=4000, contrast_weight=1.0, contrast_anchors=64) if model == "lndf" else {"steps": 1800}
+    # E-L-NDF takes L-NDF's contrastive term; it needs no rotation to be learned (its descriptors
+    # are invariant by construction), so the term only makes descriptors distinct.
+    contrast = dict(contrast_weight=1.0, contrast_anchors=64)
+    per_model = {"lndf": dict(steps=4000, **contrast), "ndf": {"steps": 1800},
+                 "elndf": dict(steps=4000, **contrast)}[model]
     return TrainConfig(
         model=model,  # type: ignore[arg-type]
         lndf=LNDFConfig(c_dim=32, hidden_dim=32, grid_resolution=24, unet_f_maps=16),
         ndf=NDFConfig(latent_dim=128, hidden_dim=64, decoder_hidden=128, k_neighbours=10),
+        elndf=ELNDFConfig(),
         data=DataConfig(objects_per_category=1000, views_per_object=1),
         occupancy_steps=0,
-        batch_size=6 if model == "lndf" else 8,
+        batch_size=8 if model == "ndf" else 6,
         lr=1e-3,
         lr_final_fraction=1.0,
         val_every=100,
@@ -148,7 +166,7 @@ def _paper(model: str) -> TrainConfig:
         data=DataConfig(objects_per_category=3000, views_per_object=4),
         steps=660_000,
         occupancy_steps=600_000,
-        batch_size=6 if model == "lndf" else 16,
+        batch_size=16 if model == "ndf" else 6,
         lr=1e-4,
         lr_final_fraction=1.0,
         val_every=1000,
@@ -160,11 +178,17 @@ _FACTORIES = {"cpu": _cpu, "paper": _paper}
 CONFIG_NAMES = tuple(_FACTORIES)
 
 
+def cross_view_overrides(cfg: TrainConfig, on: bool = True) -> dict[str, Any]:
+    """The fields that switch ``cfg``'s contrastive copy to a second camera view (or back)."""
+    return {"cross_view": on, "data": dataclasses.replace(cfg.data, second_view=on),
+            "val_data": dataclasses.replace(cfg.val_data, second_view=on)}
+
+
 def get_config(name: str, model: str = "lndf", **overrides: Any) -> TrainConfig:
     """Named config ``name`` ("cpu" or "paper") for ``model``, with top-level field overrides."""
     if name not in _FACTORIES:
         raise ParameterError(f"unknown config {name!r}; choose one of {', '.join(CONFIG_NAMES)}")
-    if model not in ("lndf", "ndf"):
-        raise ParameterError(f"model must be 'lndf' or 'ndf', got {model!r}")
+    if model not in MODELS:
+        raise ParameterError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     cfg = _FACTORIES[name](model)
     return dataclasses.replace(cfg, **overrides).validate()

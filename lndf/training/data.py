@@ -32,7 +32,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from lndf.errors import GeometryError, LndfError, ParameterError
-from lndf.geometry import make_T, random_rotation, transform_points
+from lndf.geometry import invert_T, make_T, random_rotation, transform_points
 from lndf.objects.families import TRAIN_CATEGORIES, ProceduralObject, make_object
 
 __all__ = [
@@ -103,6 +103,9 @@ class DataConfig:
     """Samples per shard file."""
     seed: int = 0
     """Seed of poses, scales, subsets and queries."""
+    second_view: bool = False
+    """Also store a second camera cloud of the same object seen in another random pose, moved
+    back into the first pose's frame (``cloud2``): the cross-view contrastive term's positives."""
 
     @property
     def num_samples(self) -> int:
@@ -110,7 +113,10 @@ class DataConfig:
 
     def fingerprint(self) -> str:
         """Short hash naming the shard folder, so different configs never share files."""
-        text = json.dumps(asdict(self), sort_keys=True)
+        fields = asdict(self)
+        if not self.second_view:  # folders written before the field existed keep their names
+            del fields["second_view"]
+        text = json.dumps(fields, sort_keys=True)
         return hashlib.sha1(text.encode()).hexdigest()[:10]
 
     def validate(self) -> "DataConfig":
@@ -187,14 +193,7 @@ def _make_sample(obj: ProceduralObject, rng: np.random.Generator, cfg: DataConfi
     mesh = obj.mesh.copy()
     mesh.apply_scale(scale)
     lo, hi = mesh.bounds
-    for _ in range(10):
-        T_world_obj = _sample_pose(rng, cfg, (lo + hi) / 2)
-        cloud_world = np.asarray(cloud_fn(mesh, T_world_obj, int(rng.integers(2**31))), dtype=np.float64)
-        if len(cloud_world) >= _MIN_CLOUD_POINTS:
-            break
-    else:
-        raise DataError(f"{obj.object_id}: the cloud function returned fewer than {_MIN_CLOUD_POINTS} "
-                        "points in 10 poses; check that the cameras see the object")
+    T_world_obj, cloud_world = _posed_cloud(obj, mesh, rng, cfg, cloud_fn)
     cloud_world = _pick(rng, cloud_world, cfg.cloud_points)
     centre_world = cloud_world.mean(axis=0)
 
@@ -212,6 +211,11 @@ def _make_sample(obj: ProceduralObject, rng: np.random.Generator, cfg: DataConfi
     queries_obj = np.concatenate([_pick(rng, candidates[inside], cfg.queries_per_class),
                                   _pick(rng, candidates[~inside], cfg.queries_per_class)])
     queries_world = transform_points(T_world_obj, queries_obj)
+    extra = {}
+    if cfg.second_view:
+        T_world_obj2, cloud2_world = _posed_cloud(obj, mesh, rng, cfg, cloud_fn)
+        cloud2 = transform_points(T_world_obj @ invert_T(T_world_obj2), _pick(rng, cloud2_world, cfg.cloud_points))
+        extra["cloud2"] = (cloud2 - centre_world).astype(np.float32)
     return {
         "cloud": (cloud_world - centre_world).astype(np.float32),
         "queries": (queries_world - centre_world).astype(np.float32),
@@ -220,7 +224,21 @@ def _make_sample(obj: ProceduralObject, rng: np.random.Generator, cfg: DataConfi
         "scale": np.float32(scale),
         "T_world_obj": T_world_obj,
         "centre_world": centre_world,
+        **extra,
     }
+
+
+def _posed_cloud(obj: ProceduralObject, mesh: trimesh.Trimesh, rng: np.random.Generator, cfg: DataConfig,
+                 cloud_fn: CloudFn) -> tuple[np.ndarray, np.ndarray]:
+    """A random pose of the (scaled) mesh and the cloud the cameras see of it there."""
+    lo, hi = mesh.bounds
+    for _ in range(10):
+        T_world_obj = _sample_pose(rng, cfg, (lo + hi) / 2)
+        cloud_world = np.asarray(cloud_fn(mesh, T_world_obj, int(rng.integers(2**31))), dtype=np.float64)
+        if len(cloud_world) >= _MIN_CLOUD_POINTS:
+            return T_world_obj, cloud_world
+    raise DataError(f"{obj.object_id}: the cloud function returned fewer than {_MIN_CLOUD_POINTS} "
+                    "points in 10 poses; check that the cameras see the object")
 
 
 def _sample_spec(cfg: DataConfig, index: int) -> tuple[str, int]:
@@ -278,13 +296,15 @@ def generate_shards(cfg: DataConfig, root: str | os.PathLike, *, cloud_fn: Cloud
 
 @dataclass
 class ShardSet:
-    """All samples of a shard folder in memory. ``queries`` (S, 2Q, 3): the first Q occupied."""
+    """All samples of a shard folder in memory. ``queries`` (S, 2Q, 3): the first Q occupied;
+    ``cloud2`` the second views, where the data has them."""
 
     cloud: np.ndarray
     queries: np.ndarray
     category: np.ndarray
     seed: np.ndarray
     scale: np.ndarray
+    cloud2: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.cloud)
@@ -300,7 +320,9 @@ def load_shards(folder: str | os.PathLike) -> ShardSet:
     if not files:
         raise DataError(f"no shards in {folder}; generate them with generate_shards (lndf train does)")
     parts = [np.load(f) for f in files]
-    keys = ("cloud", "queries", "category", "seed", "scale")
+    keys = ["cloud", "queries", "category", "seed", "scale"]
+    if all("cloud2" in p for p in parts):
+        keys.append("cloud2")
     return ShardSet(**{k: np.concatenate([p[k] for p in parts]) for k in keys})
 
 
@@ -315,7 +337,9 @@ class Batch:
     """One augmented batch. Occupied queries come first (``labels`` 1), then free ones.
 
     ``cloud``/``queries`` are the R1-rotated centred copy; ``cloud_rot``/``queries_rot`` the same
-    points under the extra rotation ``R2`` (B, 3, 3): ``queries_rot[b] = queries[b] @ R2[b].T``."""
+    points under the extra rotation ``R2`` (B, 3, 3): ``queries_rot[b] = queries[b] @ R2[b].T``.
+    With ``cross_view`` sampling, ``cloud_rot`` is the object's second view under R1 then R2
+    (same frame as ``queries_rot``), not the first cloud rotated."""
 
     cloud: torch.Tensor
     queries: torch.Tensor
@@ -334,7 +358,7 @@ class ShardSampler:
     (``seed``, ``step``)."""
 
     def __init__(self, shards: ShardSet, *, batch_size: int, cloud_points: int, queries_per_class: int,
-                 seed: int) -> None:
+                 seed: int, cross_view: bool = False) -> None:
         if queries_per_class > shards.queries_per_class:
             raise ParameterError(f"queries_per_class {queries_per_class} exceeds the "
                                  f"{shards.queries_per_class} stored per sample")
@@ -345,6 +369,10 @@ class ShardSampler:
         self.cloud_points = cloud_points
         self.queries_per_class = queries_per_class
         self.seed = seed
+        if cross_view and shards.cloud2 is None:
+            raise ParameterError("cross-view batches need shards with second views "
+                                 "(DataConfig.second_view=True); regenerate the data")
+        self.cross_view = cross_view
 
     def batch(self, step: int) -> Batch:
         rng = np.random.default_rng([self.seed, step])
@@ -364,6 +392,10 @@ class ShardSampler:
         centre = cloud.mean(axis=1, keepdims=True)
         cloud, queries = cloud - centre, queries - centre
         labels = np.concatenate([np.ones((B, self.queries_per_class)), np.zeros((B, self.queries_per_class))], axis=1)
+        other = cloud
+        if self.cross_view:  # drawn last, so the other batch contents do not change with the flag
+            c2_idx = np.argsort(rng.random((B, self.shards.cloud2.shape[1])), axis=1)[:, : self.cloud_points]
+            other = np.einsum("bij,bnj->bni", R1, self.shards.cloud2[idx[:, None], c2_idx].astype(np.float64)) - centre
         f32 = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
-        return Batch(f32(cloud), f32(queries), f32(labels), f32(np.einsum("bij,bnj->bni", R2, cloud)),
+        return Batch(f32(cloud), f32(queries), f32(labels), f32(np.einsum("bij,bnj->bni", R2, other)),
                      f32(np.einsum("bij,bnj->bni", R2, queries)), f32(R2))
