@@ -172,7 +172,7 @@ class Generate:
     """Output dataset folder."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
-    method: Literal["lndf", "ndf", "geom"] = "lndf"
+    method: Literal["lndf", "ndf", "geom", "elndf"] = "lndf"
     """Transfer method."""
     pose: Literal["upright", "arbitrary"] = "upright"
     """Initial pose of the new objects."""

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Literal
 
 TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
-MethodName = Literal["lndf", "ndf", "geom"]
+MethodName = Literal["lndf", "ndf", "geom", "elndf"]
 PoseName = Literal["upright", "arbitrary"]
 ClassName = Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
 
@@ -42,6 +42,8 @@ class Eval:
     """Demos (a LeRobot dataset); default: the task's 10 oracle demos."""
     checkpoint: Path | None = None
     """Network checkpoint; default: the shipped one for the method."""
+    split: Literal["test", "val"] = "test"
+    """Objects from the class's test split, or "val" (seeds training never sees, to choose models on)."""
     suite: Literal["table1"] | None = None
     """Run every column of the paper's Table I, all through one pool of --workers processes,
     trials round-robin over the columns (stopping early leaves every column grown evenly)."""
@@ -61,11 +63,12 @@ class Eval:
             if self.task is None:
                 raise ParameterError("give --task (or --suite table1)")
             summary = evaluate(EvalConfig(self.task, self.method, self.pose, self.trials, self.out, self.test_class,
-                                          self.objects, self.demos, self.checkpoint, self.workers, self.seed))
+                                          self.objects, self.demos, self.checkpoint, self.workers, self.seed,
+                                          split=self.split))
             print(json.dumps(summary))
             return 0
         cfgs = [EvalConfig(task, method, pose, self.trials, self.out / pose / method / f"{task}__{cls}", cls,
-                           None, self.demos, self.checkpoint, self.workers, self.seed)
+                           None, self.demos, self.checkpoint, self.workers, self.seed, split=self.split)
                 for pose in self.poses for method in self.methods for task, cls, _ in COLUMNS]
         if self.report_only:
             summaries = [s for s in map(gather, cfgs) if s is not None]

@@ -20,7 +20,9 @@ COLUMNS: list[tuple[str, str, str]] = [
     ("handle_grasp", "bottle_handle", "Handle→Bottle*"),
     ("handle_grasp", "bowl", "Handle→Bowl"),
 ]
-METHOD_LABELS = {"geom": "Geom", "ndf": "NDF", "lndf": "L-NDF"}
+METHOD_LABELS = {"geom": "Geom", "ndf": "NDF", "lndf": "L-NDF", "elndf": "E-L-NDF"}
+PAPER_ROW = {"geom": "geom", "ndf": "ndf", "lndf": "lndf", "elndf": "lndf"}
+"""The paper's row each method is compared with: E-L-NDF, our L-NDF variant, against L-NDF."""
 
 _N = None
 PAPER: dict[str, dict[str, dict[str, list[float | None]]]] = {
@@ -52,7 +54,7 @@ PAPER: dict[str, dict[str, dict[str, list[float | None]]]] = {
 def paper_value(pose: str, method: str, metric: str, task: str, test_class: str) -> float | None:
     for i, (t, c, _) in enumerate(COLUMNS):
         if (t, c) == (task, test_class):
-            return PAPER[pose][method][metric][i]
+            return PAPER[pose][PAPER_ROW[method]][metric][i]
     return None
 
 
@@ -80,7 +82,7 @@ def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=
                 for i, (task, cls, _) in enumerate(COLUMNS):
                     s = index.get((pose, method, task, cls))
                     ours = None if s is None else s.get(key)
-                    cells.append(_cell(ours, PAPER[pose][method][metric][i]))
+                    cells.append(_cell(ours, PAPER[pose][PAPER_ROW[method]][metric][i]))
                 out.append(f"| {METHOD_LABELS[method]} | {metric} | " + " | ".join(cells) + " |")
             counts = [index.get((pose, method, task, cls), {}).get("trials") for task, cls, _ in COLUMNS]
             out.append(f"| {METHOD_LABELS[method]} | n | " + " | ".join("·" if n is None else str(n) for n in counts) + " |")

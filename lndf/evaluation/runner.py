@@ -38,6 +38,9 @@ class EvalConfig:
     checkpoint: Path | None = None
     workers: int = 2
     seed: int = 0
+    split: str = "test"
+    """Objects of ``test_class`` from its "test" split, or "val": held-out train-split seeds for
+    choosing between models."""
 
     def validate(self) -> None:
         from lndf.objects.families import CATEGORIES
@@ -59,6 +62,8 @@ class EvalConfig:
 
             if not Path(self.objects_dir).is_dir() or not _mesh_files(str(self.objects_dir)):
                 raise ParameterError(f"{self.objects_dir}: no mesh files (obj/stl/ply/glb/off) in this folder")
+        if self.split not in ("test", "val"):
+            raise ParameterError(f"unknown split {self.split!r}; choose test or val")
         if self.trials < 1 or self.workers < 1:
             raise ParameterError("trials and workers must be >= 1")
         if self.checkpoint is not None and not Path(self.checkpoint).is_file():
@@ -93,11 +98,11 @@ def make_transferer(task: str, method: str, demos: str | Path | None = None, che
     ``GeomConfig.threads``, also one)."""
     import torch
 
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer.transfer import FIELD_METHODS, Transferer
 
     torch.set_num_threads(1)
     model = None
-    if method in ("lndf", "ndf"):
+    if method in FIELD_METHODS:
         from lndf.model import load_model
 
         model = load_model(checkpoint, kind=method)
@@ -294,7 +299,8 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec]]:
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
-    cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in ("out", "workers", "trials")}
+    skip = ("out", "workers", "trials") + (("split",) if cfg.split == "test" else ())  # older folders lack it
+    cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in skip}
     cfg_json["method_settings"] = _method_settings(cfg)
     if config_path.exists() and not _same_settings(json.loads(config_path.read_text()), cfg_json):
         raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
@@ -305,7 +311,7 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec]]:
         with open(log_path, "a") as log:
             log.write("\n")  # end a line cut short by an interruption, so the next record starts clean
     todo = [TrialSpec(cfg.task, cfg.method, cfg.pose, i, cfg.seed, cfg.test_class,
-                      None if cfg.objects_dir is None else str(cfg.objects_dir))
+                      None if cfg.objects_dir is None else str(cfg.objects_dir), cfg.split)
             for i in range(cfg.trials) if i not in done]
     return done, todo
 

@@ -20,11 +20,15 @@ import numpy as np
 from lndf.errors import LndfError
 from lndf.geometry import rotation_angle_deg
 
-__all__ = ["TrialSpec", "TrialWorld", "sample_world", "run_trial", "TEST_SEED_BASE", "TEST_POOL"]
+__all__ = ["TrialSpec", "TrialWorld", "sample_world", "run_trial", "TEST_SEED_BASE", "VAL_SEED_BASE",
+           "TEST_POOL"]
 
 TEST_SEED_BASE = 1_000_000
+VAL_SEED_BASE = 900_000
 TEST_POOL = 200
-"""Test objects of a class are drawn (with replacement) from its first 200 test-split seeds."""
+"""Test objects of a class are drawn (with replacement) from its first 200 test-split seeds (or,
+with ``split="val"``, the first 200 validation seeds: the part of the train split that training
+never sees, for choosing between models without looking at the test split)."""
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,8 @@ class TrialSpec:
     test_class: str | None = None
     objects_dir: str | None = None
     """A folder of user meshes (normalised on load like the shipped sets) instead of a class."""
+    split: str = "test"
+    """Where a class's objects come from: "test" or "val" (see ``TEST_POOL``)."""
 
     @property
     def key(self) -> str:
@@ -44,7 +50,7 @@ class TrialSpec:
 
 
 def _trial_rng(spec: TrialSpec) -> tuple[np.random.Generator, np.random.Generator]:
-    method_code = {"lndf": 0, "ndf": 1, "geom": 2}[spec.method]
+    method_code = {"lndf": 0, "ndf": 1, "geom": 2, "elndf": 3}[spec.method]
     # Objects, poses and scales depend on (seed, trial) only, so every method sees the same trials.
     return np.random.default_rng([spec.seed, spec.trial, 7]), np.random.default_rng([spec.seed, spec.trial, 11, method_code])
 
@@ -64,7 +70,7 @@ def _sample_object(spec: TrialSpec, rng: np.random.Generator):
         require_watertight(mesh, str(path))
         mesh.apply_scale(scale)
         return SimObject.from_mesh(mesh, path.stem), None, {"kind": "mesh", "file": str(path), "scale": scale}
-    seed = TEST_SEED_BASE + int(rng.integers(TEST_POOL))
+    seed = (TEST_SEED_BASE if spec.split == "test" else VAL_SEED_BASE) + int(rng.integers(TEST_POOL))
     obj = make_object(spec.test_class, seed)
     return (SimObject.from_procedural(obj, scale), obj,
             {"kind": "procedural", "category": spec.test_class, "seed": seed, "scale": scale, "object_id": obj.object_id})

@@ -1,4 +1,5 @@
-"""Descriptor health metrics on held-out (test-split) objects, computed before any simulation.
+"""Descriptor health metrics on held-out objects (test split, or the validation seeds of the train
+split for model selection), computed before any simulation.
 
 - ``occupancy_iou``: IoU of predicted (logit > 0) and exact occupancy on points uniform in each
   object's padded bounding box.
@@ -26,7 +27,8 @@ from torch import nn
 
 from lndf.geometry import make_T, random_rotation, transform_points
 from lndf.objects.families import ProceduralObject, make_object
-from lndf.training.data import CloudFn, camera_cloud, surface_cloud
+from lndf.errors import ParameterError
+from lndf.training.data import VAL_SEED_RANGE, CloudFn, camera_cloud, surface_cloud
 
 __all__ = ["EvalConfig", "landmark_points", "evaluate_model", "format_metrics"]
 
@@ -41,8 +43,11 @@ class EvalConfig:
     """What ``lndf model eval`` measures on."""
 
     objects_per_category: int = 6
-    """Test-split objects per category (seeds from 1000000 + first_seed)."""
+    """Objects per category (seeds from the split's first seed + first_seed)."""
     first_seed: int = 0
+    split: str = "test"
+    """"test" (seeds from 1000000) or "val" (train-split seeds from 900000 that training never
+    sees: for choosing between models without touching the test split)."""
     cloud_source: str = "cameras"
     """"cameras" (the four reference cameras) or "surface" (complete surface samples)."""
     cloud_points: int = 1000
@@ -109,7 +114,10 @@ def evaluate_model(model: nn.Module, cfg: EvalConfig = EvalConfig(), *, cloud_fn
     model = model.to(device).eval()
     cloud_fn = cloud_fn or (camera_cloud if cfg.cloud_source == "cameras" else surface_cloud)
     rng = np.random.default_rng(cfg.seed)
-    seeds = [TEST_SEED_START + cfg.first_seed + i for i in range(cfg.objects_per_category)]
+    if cfg.split not in ("test", "val"):
+        raise ParameterError(f"unknown split {cfg.split!r}; choose test or val")
+    start = TEST_SEED_START if cfg.split == "test" else VAL_SEED_RANGE[0]
+    seeds = [start + cfg.first_seed + i for i in range(cfg.objects_per_category)]
     ious, cosines, same = [], [], []
     per_cat: dict[str, list[float]] = {}
     from tqdm import tqdm

@@ -19,7 +19,7 @@ class Transfer:
     """The new object (obj/stl/ply/glb/off); imported like any user mesh (units, up axis, repair)."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
-    method: Literal["lndf", "ndf", "geom"] = "lndf"
+    method: Literal["lndf", "ndf", "geom", "elndf"] = "lndf"
     """Transfer method."""
     checkpoint: Path | None = None
     """Network checkpoint; default: the shipped one."""

@@ -1,8 +1,8 @@
 """Transfer a task's demos to a new object: the grasp (a ``T_world_tcp``) and the placement (the
 motion that carries the object from where it is observed to the fixture).
 
-Methods: ``lndf`` and ``ndf`` (descriptor-energy optimisation with their networks and their
-optimiser settings, spec §3 and §4.3) and ``geom`` (registration, spec §5).
+Methods: ``lndf``, ``elndf`` and ``ndf`` (descriptor-energy optimisation with their networks and
+their optimiser settings, spec §3 and §4.3) and ``geom`` (registration, spec §5).
 """
 
 from __future__ import annotations
@@ -21,10 +21,12 @@ from lndf.transfer.geom import GeomConfig, GeomResult, prepare, register_to_demo
 from lndf.transfer.optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
 from lndf.transfer.query_points import QuerySet, grasp_query_set, place_query_set
 
-__all__ = ["Method", "METHODS", "TASK_ENERGY", "Prediction", "Transferer", "optimizer_config_for"]
+__all__ = ["Method", "METHODS", "FIELD_METHODS", "TASK_ENERGY", "Prediction", "Transferer", "optimizer_config_for"]
 
-Method = Literal["lndf", "ndf", "geom"]
-METHODS = ("lndf", "ndf", "geom")
+Method = Literal["lndf", "ndf", "geom", "elndf"]
+METHODS = ("lndf", "ndf", "geom", "elndf")
+FIELD_METHODS = ("lndf", "ndf", "elndf")
+"""The methods that transfer with a descriptor network (its model kind has the same name)."""
 
 TASK_ENERGY = {
     "mug_rack": {"grasp": "cos", "place": "cos"},
@@ -34,17 +36,21 @@ TASK_ENERGY = {
 }
 """Energy per task and pose kind, as the reference configs set it (spec §3.2, §9.6)."""
 
-QUERY_POINTS = {"lndf": 1000, "ndf": 500}
+QUERY_POINTS = {"lndf": 1000, "elndf": 1000, "ndf": 500}
 """Query points per set: L-NDF's 1000; NDF's reference query sets have 500 (spec §3.6, §4.3)."""
 
 
 def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> PoseOptimizerConfig:
-    """L-NDF: random translation and the task's energy; NDF: starts at the cloud mean, L1, the
+    """L-NDF and E-L-NDF: random translation and the task's energy; NDF: starts at the cloud mean, L1, the
     network at every step (spec §4.3). Both get our coarse start (10 starts) and 200 steps
     (``PoseOptimizerConfig.reference()`` for the reference's loop); NDF scores 500 coarse
     candidates rather than 2000, as its network costs ~15x more per point."""
     if method == "lndf":
         cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind])
+    elif method == "elndf":
+        # Its descriptors have 4x L-NDF's entries, which the cached field's cost follows: the
+        # main loop reads 300 of the query points (all of them rank and refine the result).
+        cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind], loop_points=300)
     elif method == "ndf":
         cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network",
                                   coarse_candidates=500)
@@ -110,7 +116,7 @@ class Transferer:
         self.targets: dict[str, np.ndarray] = {}
         self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
         self._geom_last: tuple[str, GeomResult] | None = None
-        if method in ("lndf", "ndf"):
+        if method in FIELD_METHODS:
             if model is None:
                 from lndf.model import load_model
 
