@@ -1,0 +1,94 @@
+"""The descriptor design study: each candidate trains from the ``cpu`` recipe for the same wall-time
+budget, then is scored on validation objects (train-split seeds that training never sees), never
+on the test split. Appends one JSON line per candidate to ``<out>/study.jsonl`` and prints it;
+docs/model.md holds the table.
+
+    python scripts/design_study.py --candidates elndf elndf_xview --minutes 30 --threads 1
+    python scripts/design_study.py --checkpoints lndf/assets/checkpoints/lndf_default.pt   # score only
+
+Then the quick Table I of a candidate, on validation objects too:
+
+    lndf eval --suite table1 --methods elndf --checkpoint runs/study/elndf/model.pt --trials 10 \\
+        --split val --out runs/study/elndf/table1
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import tyro
+
+from lndf.model import load_model
+from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
+from lndf.training.metrics import EvalConfig, evaluate_model
+from lndf.training.trainer import train
+
+
+def candidates() -> dict[str, TrainConfig]:
+    """Every candidate is the ``cpu`` recipe of its network with one change."""
+    lndf, elndf = get_config("cpu", "lndf"), get_config("cpu", "elndf")
+    r = dataclasses.replace
+    return {
+        "control": lndf,
+        "lndf_metric": r(lndf, lndf=r(lndf.lndf, extent="fixed", half_extent_m=0.12)),
+        "lndf_xview": r(lndf, **cross_view_overrides(lndf)),
+        "elndf": elndf,
+        "elndf_xview": r(elndf, **cross_view_overrides(elndf)),
+    }
+
+
+@dataclass
+class Study:
+    """Train design candidates for a fixed budget each and score them on validation objects."""
+
+    candidates: tuple[str, ...] = ()
+    """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview)."""
+    checkpoints: tuple[Path, ...] = ()
+    """Trained checkpoints to score as they are (no training)."""
+    minutes: float = 30.0
+    """Training wall time per candidate."""
+    threads: int = 1
+    """Torch threads (two candidates side by side on two cores: 1 each)."""
+    objects_per_category: int = 6
+    """Validation objects per category for the health metrics."""
+    out: Path = Path("runs/study")
+    data_root: Path = Path("runs/data")
+
+
+def _record(study: Study, line: dict) -> None:
+    print(json.dumps(line), flush=True)
+    study.out.mkdir(parents=True, exist_ok=True)
+    with (study.out / "study.jsonl").open("a") as f:
+        f.write(json.dumps(line) + "\n")
+
+
+def _score(path: Path, study: Study) -> dict:
+    t0 = time.perf_counter()
+    metrics = evaluate_model(load_model(path), EvalConfig(objects_per_category=study.objects_per_category, split="val"))
+    return {**{k: round(v, 4) for k, v in metrics.items()}, "score_min": round((time.perf_counter() - t0) / 60, 2)}
+
+
+def main(study: Study) -> None:
+    torch.set_num_threads(study.threads)
+    table = candidates()
+    unknown = sorted(set(study.candidates) - set(table))
+    if unknown:
+        raise SystemExit(f"unknown candidates {unknown}; choose from {', '.join(table)}")
+    for name in study.candidates:
+        cfg = dataclasses.replace(table[name], steps=100_000, max_minutes=study.minutes)
+        run = study.out / name
+        summary = train(cfg, run, resume=(run / "checkpoints" / "last.pt").exists(), data_root=study.data_root,
+                        device="cpu", progress=False)
+        _record(study, {"candidate": name, "steps": summary.steps_done, "train_min": round(summary.elapsed_s / 60, 2),
+                        "threads": study.threads, "val": summary.final_val, **_score(run / "model.pt", study)})
+    for path in study.checkpoints:
+        _record(study, {"checkpoint": str(path), **_score(path, study)})
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Study))
