@@ -30,15 +30,16 @@ from lndf.training.trainer import train
 
 
 def candidates() -> dict[str, TrainConfig]:
-    """Every candidate is the ``cpu`` recipe of its network with one change."""
+    """Every candidate is the ``cpu`` recipe of its network with one change (E-L-NDF's recipe
+    contrasts two camera views, the study's winner; ``elndf`` is it with a rotated copy)."""
     lndf, elndf = get_config("cpu", "lndf"), get_config("cpu", "elndf")
     r = dataclasses.replace
     return {
         "control": lndf,
         "lndf_metric": r(lndf, lndf=r(lndf.lndf, extent="fixed", half_extent_m=0.12)),
         "lndf_xview": r(lndf, **cross_view_overrides(lndf)),
-        "elndf": elndf,
-        "elndf_xview": r(elndf, **cross_view_overrides(elndf)),
+        "elndf": r(elndf, **cross_view_overrides(elndf, False)),
+        "elndf_xview": elndf,
     }
 
 
@@ -50,6 +51,9 @@ class Study:
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
+    tables: tuple[Path, ...] = ()
+    """Quick Table I folders (``lndf eval --suite table1 --out DIR``) to compare: overall
+    successes per pose, within the demo class and across categories, on their common trials."""
     minutes: float = 30.0
     """Training wall time per candidate."""
     threads: int = 1
@@ -73,7 +77,40 @@ def _score(path: Path, study: Study) -> dict:
     return {**{k: round(v, 4) for k, v in metrics.items()}, "score_min": round((time.perf_counter() - t0) / 60, 2)}
 
 
+WITHIN_CLASS = {("mug_rack", "mug"), ("bowl_shelf", "bowl"), ("bottle_shelf", "bottle"), ("handle_grasp", "mug")}
+"""Table I columns whose test class is the demo class; the other eight transfer across categories."""
+
+
+def _suite_records(folder: Path) -> dict[tuple[str, str, str], dict[int, dict]]:
+    from lndf.evaluation.runner import read_records
+
+    return {(log.parts[-4], *log.parent.name.split("__")): read_records(log)
+            for log in sorted(folder.glob("*/*/*__*/trials.jsonl"))}
+
+
+def summarise_suites(folders: tuple[Path, ...]) -> list[dict]:
+    """Overall successes / trials per pose (all columns, within the demo class, across
+    categories) of each suite folder, counted on the trials that every folder has finished, so
+    the candidates are compared on the same objects in the same poses."""
+    suites = [_suite_records(f) for f in folders]
+    columns = set.intersection(*(set(s) for s in suites)) if suites else set()
+    common = {c: set.intersection(*(set(s[c]) for s in suites)) for c in columns}
+    rows = []
+    for folder, suite in zip(folders, suites):
+        counts: dict[str, tuple[int, int]] = {}
+        for (pose, task, cls), trials in common.items():
+            ok = [bool(suite[(pose, task, cls)][t].get("overall")) for t in trials]
+            for group in ("all", "within" if (task, cls) in WITHIN_CLASS else "across"):
+                wins, n = counts.get(f"{pose}_{group}", (0, 0))
+                counts[f"{pose}_{group}"] = (wins + sum(ok), n + len(ok))
+        rows.append({"table1": str(folder),
+                     **{k: f"{w}/{n} = {w / max(n, 1):.2f}" for k, (w, n) in sorted(counts.items())}})
+    return rows
+
+
 def main(study: Study) -> None:
+    for row in summarise_suites(study.tables):
+        print(json.dumps(row), flush=True)
     torch.set_num_threads(study.threads)
     table = candidates()
     unknown = sorted(set(study.candidates) - set(table))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import lndf.evaluation.runner as runner
@@ -210,3 +211,37 @@ def test_geom_grasp_and_placement_overlay_the_chosen_demo(bottle_demos):
     placed = transform_points(place.T_world_motion, cloud)
     assert median_gap_m(placed, transform_points(transferer.demo_motions[best], demo.cloud_world)) < 0.004
     assert np.allclose(place.T_world_query, invert_T(place.T_world_motion) @ transferer.sets["place"].T_world_frame)
+
+
+def test_val_split_draws_the_held_out_train_seeds(tmp_path):
+    from lndf.evaluation.trial import TEST_POOL, TEST_SEED_BASE, VAL_SEED_BASE, TrialSpec, _sample_object, _trial_rng
+
+    for split, base in (("test", TEST_SEED_BASE), ("val", VAL_SEED_BASE)):
+        spec = TrialSpec("bottle_shelf", "lndf", "upright", 4, 0, "bottle", None, split)
+        _, _, ref = _sample_object(spec, _trial_rng(spec)[0])
+        assert base <= ref["seed"] < base + TEST_POOL
+    with pytest.raises(ParameterError, match="split"):
+        EvalConfig("bottle_shelf", "lndf", "upright", 2, tmp_path, "bottle", split="train").validate()
+
+
+def test_elndf_transfers_with_the_same_interface(bottle_demos):
+    """E-L-NDF (here a tiny untrained network) goes through the descriptor transfer like L-NDF:
+    valid rigid poses, ranked candidates, and the same answer twice."""
+    import torch
+
+    from lndf.model import ELNDFConfig, ELNDFNet
+    from lndf.transfer.transfer import Transferer
+
+    torch.manual_seed(0)
+    net = ELNDFNet(ELNDFConfig(channels=8, hidden_dim=16, decoder_blocks=1)).eval()
+    demos = runner.load_task_demos("bottle_shelf", bottle_demos)
+    fast = dict(coarse_candidates=100, iterations=10, cache_resolution=16, refine_iterations=2)
+    tr = Transferer("bottle_shelf", demos, "elndf", net, n_query=100, optimizer_overrides=fast)
+    cloud = np.asarray(demos[0].cloud_world)
+    a, b = tr.grasp(cloud), tr.grasp(cloud)
+    assert np.array_equal(a.T_world_tcp, b.T_world_tcp)
+    R = a.T_world_tcp[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0
+    assert np.all(np.diff(a.energies) >= 0)
+    place = tr.place(cloud)
+    assert place.T_world_motion.shape == (4, 4)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from lndf.model import LNDFConfig, NDFConfig, load_model, read_checkpoint
-from lndf.training.configs import TrainConfig, get_config
+from lndf.model import ELNDFConfig, LNDFConfig, NDFConfig, load_model, read_checkpoint
+from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
 from lndf.training.data import DataConfig
 from lndf.training.trainer import RunError, train
 
@@ -76,7 +76,26 @@ def test_ndf_trains_on_occupancy(tiny_run):
     assert load_model(root / "ndf" / "model.pt").kind == "ndf" and summary.steps_done == 40
 
 
+def test_elndf_trains_on_two_camera_views_and_resumes_exactly(tiny_run):
+    root, _ = tiny_run
+    cfg = dataclasses.replace(TINY, model="elndf", elndf=ELNDFConfig(channels=8, hidden_dim=16, decoder_blocks=1),
+                              occupancy_steps=0, steps=30, val_every=15, checkpoint_every=15, **cross_view_overrides(TINY))
+    full = train(cfg, root / "elndf", data_root=root / "data", device="cpu", progress=False)
+    rows = _rows(root / "elndf" / "train.csv")
+    assert {r["stage"] for r in rows} == {"contrastive"} and np.isfinite(float(rows[-1]["contrast_loss"]))
+    assert float(rows[-1]["occ_loss"]) < float(rows[0]["occ_loss"])
+    # stop after 15 steps, resume to 30: the same weights as the uninterrupted run
+    train(dataclasses.replace(cfg, steps=15), root / "elndf_b", data_root=root / "data", device="cpu", progress=False)
+    train(cfg, root / "elndf_b", resume=True, data_root=root / "data", device="cpu", progress=False)
+    a, b = (read_checkpoint(root / d / "model.pt")["state_dict"] for d in ("elndf", "elndf_b"))
+    assert all(torch.equal(a[k], b[k]) for k in a) and full.steps_done == 30
+    assert load_model(root / "elndf" / "model.pt").kind == "elndf"
+
+
 def test_named_configs_validate():
+    elndf = get_config("cpu", "elndf")
+    assert elndf.cross_view and elndf.data.second_view and elndf.val_data.second_view
+    assert not get_config("cpu").data.second_view, "L-NDF's data folder (and shipped recipe) unchanged"
     cpu, paper = get_config("cpu"), get_config("paper")
     assert cpu.model == "lndf" and (cpu.contrast_anchors, cpu.contrast_weight) == (64, 1.0)
     # the paper recipe keeps the reference's contrastive term: one anchor, weight 0.1, no temperature

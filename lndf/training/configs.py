@@ -136,17 +136,22 @@ def _cpu(model: str) -> TrainConfig:
     # run had after 132 minutes (docs/model.md). NDF trains on occupancy only, so it keeps the
     # reference's fields. 4000 L-NDF steps took 48 minutes with 2 threads on a quiet 2-core
     # machine (1.2-1.8 steps/s); the validation losses were flat from ~3000 steps on.
-    # E-L-NDF takes L-NDF's contrastive term; it needs no rotation to be learned (its descriptors
-    # are invariant by construction), so the term only makes descriptors distinct.
+    # E-L-NDF takes L-NDF's contrastive term. Its descriptors are rotation-invariant by
+    # construction, so a rotated copy would only make them distinct; its copy is a second camera
+    # view, which also asks the same point to look the same when other points are missing: in the
+    # design study (docs/model.md) that beat the rotated copy on every correspondence metric.
     contrast = dict(contrast_weight=1.0, contrast_anchors=64)
     per_model = {"lndf": dict(steps=4000, **contrast), "ndf": {"steps": 1800},
-                 "elndf": dict(steps=4000, **contrast)}[model]
+                 "elndf": dict(steps=4000, cross_view=True, **contrast)}[model]
+    data = DataConfig(objects_per_category=1000, views_per_object=1, second_view=model == "elndf")
+    val_data = dataclasses.replace(TrainConfig().val_data, second_view=model == "elndf")
     return TrainConfig(
         model=model,  # type: ignore[arg-type]
         lndf=LNDFConfig(c_dim=32, hidden_dim=32, grid_resolution=24, unet_f_maps=16),
         ndf=NDFConfig(latent_dim=128, hidden_dim=64, decoder_hidden=128, k_neighbours=10),
         elndf=ELNDFConfig(),
-        data=DataConfig(objects_per_category=1000, views_per_object=1),
+        data=data,
+        val_data=val_data,
         occupancy_steps=0,
         batch_size=8 if model == "ndf" else 6,
         lr=1e-3,

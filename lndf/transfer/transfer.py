@@ -48,9 +48,10 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
     if method == "lndf":
         cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind])
     elif method == "elndf":
-        # Its descriptors have 4x L-NDF's entries, which the cached field's cost follows: the
-        # main loop reads 300 of the query points (all of them rank and refine the result).
-        cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind], loop_points=300)
+        # Its descriptors have 4x L-NDF's entries, which the cached field's cost follows, and a
+        # network step costs more (k-NN per query): the main loop reads 300 of the query points
+        # (all of them rank the result) and the network refines for 10 steps instead of 40.
+        cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind], loop_points=300, refine_iterations=10)
     elif method == "ndf":
         cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network",
                                   coarse_candidates=500)
