@@ -1,4 +1,5 @@
-"""The four benchmark tasks (DESIGN.md): fixture, demo class, test classes, grasp and place kinds."""
+"""The four benchmark tasks of the paper's Table I: fixture, demo class, test classes, grasp and
+place kinds."""
 
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ def test_shapes_and_dtypes():
 
 
 def test_reference_size_parameter_count():
-    # spec §1.7: the reference network has about 1.588 M parameters
+    # the reference network has about 1.588 M parameters
     n = sum(p.numel() for p in LNDFNet(LNDFConfig()).parameters())
     assert abs(n - 1_588_000) < 2_000
 

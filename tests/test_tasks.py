@@ -1,4 +1,4 @@
-"""The four tasks match DESIGN.md."""
+"""The four tasks match the paper's Table I benchmark."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The paper's Table I (L-NDF, ICRA 2023; shared/reference/paper_results.md) and its layout.
+"""The paper's Table I (Chun et al., L-NDF, ICRA 2023) and its layout.
 
 Columns are (task, test class); values are success fractions for grasp (G), place (P) and
 overall (O), per pose kind and method. Handle-grasp columns have no place step.

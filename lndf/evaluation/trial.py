@@ -2,7 +2,7 @@
 
 A trial samples a test object (from a class's test split, or a folder of user meshes), a pose
 and a scale; captures the 4-camera cloud; transfers the grasp and the placement; and runs the
-physics checks (DESIGN.md definitions). As in the reference protocol the placement is judged by
+physics checks (definitions in docs/sim.md). As in the reference protocol the placement is judged by
 teleporting the object to the predicted pose, whatever the grasp did, and overall success needs
 both in the same trial. For procedural objects the record also holds the error to the nearest
 valid oracle grasp / placement, which tells a near miss from a wild one.

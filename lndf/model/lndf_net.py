@@ -1,4 +1,4 @@
-"""The L-NDF network (spec §1): local-pool PointNet -> scatter-mean into a 3D grid -> 3D UNet ->
+"""The L-NDF network: local-pool PointNet -> scatter-mean into a 3D grid -> 3D UNet ->
 trilinear sampling at the queries -> residual MLP decoder with an occupancy head. The descriptor
 is the L2-normalised output of the decoder's last residual block.
 
@@ -9,7 +9,7 @@ Differences from the reference, on purpose:
   a 30 cm bottle and an 8 cm mug both fill the grid; the radius is rotation- and
   translation-invariant, so the grid does not break SE(3) consistency. ``extent="fixed"`` uses
   ``half_extent_m`` for every cloud (the reference is fixed at 0.055 m, which clamps the handles
-  and rims of real-size objects into the border voxels, spec §1.2).
+  and rims of real-size objects into the border voxels).
 - Scattering and sampling share one convention (voxel i has its centre at (i + 0.5) / R), which
   removes the reference's half-voxel offset.
 """
@@ -33,7 +33,7 @@ __all__ = ["LNDFConfig", "LNDFNet"]
 
 @dataclass(frozen=True)
 class LNDFConfig:
-    """L-NDF architecture. The defaults are the reference sizes (spec §1.1) with the adaptive grid."""
+    """L-NDF architecture. The defaults are the reference sizes with the adaptive grid."""
 
     c_dim: int = 128
     """Feature channels of the grid (the reference's latent_dim)."""

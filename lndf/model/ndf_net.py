@@ -1,4 +1,4 @@
-"""The NDF baseline network (spec §4): a vector-neuron PointNet encoder with a global latent of
+"""The NDF baseline network: a vector-neuron PointNet encoder with a global latent of
 3-vectors, and an occupancy decoder that sees only rotation-invariant inner products.
 
 Rotation equivariance is exact by construction: rotating the cloud rotates every vector feature,
@@ -25,7 +25,7 @@ __all__ = ["NDFConfig", "NDFNet"]
 
 @dataclass(frozen=True)
 class NDFConfig:
-    """NDF architecture; the defaults are the reference sizes (spec §4.1)."""
+    """NDF architecture; the defaults are the reference sizes."""
 
     latent_dim: int = 256
     """Vector channels of the global latent z (each a 3-vector)."""

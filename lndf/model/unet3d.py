@@ -1,4 +1,4 @@
-"""The 3D UNet that turns the scattered feature grid into the L-NDF feature volume (spec §1.4).
+"""The 3D UNet that turns the scattered feature grid into the L-NDF feature volume.
 
 Every convolution is GroupNorm -> Conv3d (3x3x3, no bias) -> ReLU; encoders max-pool by 2,
 decoders upsample (nearest) and concatenate the skip connection; a 1x1x1 convolution maps back

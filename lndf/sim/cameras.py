@@ -10,7 +10,7 @@ Two backends give the same depth: MuJoCo's OpenGL renderer (``MUJOCO_GL=egl`` or
 and a GL-free ray caster (``mj_multiRay`` from each camera origin). ``backend="auto"`` picks GL
 when a context can be created and rays otherwise, and says which once on stderr.
 
-The reference scene's four cameras (lndf_spec §2.1/§6.1) are ``reference_cameras()``.
+The reference scene's four cameras are ``reference_cameras()``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Grasp and place success checks (DESIGN.md definitions; stricter than lndf_spec §6.3-6.5).
+"""Grasp and place success checks (definitions in docs/sim.md; stricter than the reference code's).
 
 ``grasp_check``: the open gripper appears at ``T_world_tcp`` around the object (held still); a
 start in penetration beyond ``penetration_tol_m`` fails. The fingers close with the capped

@@ -1,6 +1,6 @@
 """A free-floating Franka-Panda-like parallel-jaw hand built from primitive geoms.
 
-Frames (DESIGN.md): the hand frame's origin is the flange; +z points from the palm toward the
+Frames (docs/sim.md): the hand frame's origin is the flange; +z points from the palm toward the
 fingertips (approach), +y is the finger-closing axis. The TCP sits ``TCP_OFFSET_M`` along +z,
 midway between the finger pads, with the same axes.
 

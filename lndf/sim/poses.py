@@ -1,4 +1,4 @@
-"""Object pose and scale sampling (lndf_spec §6.2).
+"""Object pose and scale sampling.
 
 ``upright``: random yaw, base resting on the table (z = 0) near the origin.
 ``arbitrary``: uniform random SO(3), floating (held) with its lowest point 15-25 cm above the table (the

@@ -12,7 +12,7 @@ One sample is one object (train split of mug, bowl, bottle) at one random pose a
 
 At batch time (:class:`ShardSampler`) each sample gets a fresh uniform rotation R1 (cloud and
 queries together) and, for the contrastive loss, an independent second rotation R2 of the
-centred copy (spec §2.3). Batches depend only on (seed, step), so a resumed run sees exactly the
+centred copy. Batches depend only on (seed, step), so a resumed run sees exactly the
 batches the uninterrupted run would have seen.
 """
 

@@ -1,4 +1,4 @@
-"""Losses (spec §2.5): occupancy BCE and the distance-weighted contrastive term.
+"""Losses: occupancy BCE and the distance-weighted contrastive term.
 
 The contrastive term takes, per sample, one anchor x0 and ``n_others`` further occupied query
 points, all distinct. Its logits are the cosine similarities between the anchor's descriptor in

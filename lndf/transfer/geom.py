@@ -1,4 +1,4 @@
-"""The Geom baseline (spec §5): register the test cloud to each demo's cloud with FPFH features,
+"""The Geom baseline: register the test cloud to each demo's cloud with FPFH features,
 RANSAC and point-to-plane ICP (Open3D's registration pipeline), keep the best-fitting demo, and
 carry its grasp or placement over. All Open3D calls live in this module.
 
@@ -22,7 +22,7 @@ __all__ = ["GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register_to_
 
 @dataclass(frozen=True)
 class GeomConfig:
-    """Registration settings (the reference's values, spec §5)."""
+    """Registration settings (the reference's values)."""
 
     voxel_m: float = 0.005
     normal_radius_m: float = 0.010

@@ -1,4 +1,4 @@
-"""Descriptor-energy pose optimisation (spec §3): find where a query-point set must sit on a new
+"""Descriptor-energy pose optimisation: find where a query-point set must sit on a new
 object so that the descriptors there match the demos'.
 
 All ``M`` initialisations are optimised together in one tensor. Two ways to evaluate the field:
@@ -41,7 +41,7 @@ __all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_
 
 @dataclass(frozen=True)
 class PoseOptimizerConfig:
-    """Settings of the pose optimiser. Defaults: L-NDF's (spec §3.3-3.4) with a coarse start
+    """Settings of the pose optimiser. Defaults: L-NDF's with a coarse start
     (the 10 best of 2000 random poses instead of 20 random ones) and 200 instead of 500 steps,
     which measured better success in a fifth of the time (docs/evaluation.md); ``reference()``
     is the reference's loop."""
@@ -134,7 +134,7 @@ def _check_cloud(cloud_world: np.ndarray, name: str) -> np.ndarray:
 @torch.no_grad()
 def target_descriptors(model, clouds_world: Sequence[np.ndarray], query_points_world: Sequence[np.ndarray],
                        cloud_points: int = 2000, seed: int = 0) -> np.ndarray:
-    """Mean over demos of the descriptors at each demo's posed query points (spec §3.1)."""
+    """Mean over demos of the descriptors at each demo's posed query points."""
     if len(clouds_world) == 0 or len(clouds_world) != len(query_points_world):
         raise ParameterError("need one query-point set per demo cloud, and at least one demo")
     rng = np.random.default_rng(seed)

@@ -1,4 +1,4 @@
-"""Query-point sets (spec §3.6): where descriptors are compared when a pose is transferred.
+"""Query-point sets: where descriptors are compared when a pose is transferred.
 
 - Grasp: a box in the TCP frame (x across the fingers' width, y along the closing axis, z along
   the approach: from ``z_back_m`` behind the TCP toward the palm to ``z_front_m`` ahead of it).
@@ -53,7 +53,7 @@ class Cylinder:
         return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-# Sizes from the reference configs (spec §3.6); the rack disc is centred on the peg.
+# Sizes from the reference configs; the rack disc is centred on the peg.
 TASK_QUERY_SHAPES: dict[str, dict[str, object]] = {
     "mug_rack": {"grasp": GripperBox(0.06, 0.09, 0.06, 0.02), "place": Cylinder(0.05, 0.04, -0.02)},
     "bowl_shelf": {"grasp": GripperBox(0.06, 0.04, 0.05, 0.02), "place": Cylinder(0.06, 0.10)},

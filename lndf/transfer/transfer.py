@@ -2,7 +2,7 @@
 motion that carries the object from where it is observed to the fixture).
 
 Methods: ``lndf``, ``elndf`` and ``ndf`` (descriptor-energy optimisation with their networks and
-their optimiser settings, spec §3 and §4.3) and ``geom`` (registration, spec §5).
+their optimiser settings, as the reference code has them) and ``geom`` (registration).
 """
 
 from __future__ import annotations
@@ -34,15 +34,15 @@ TASK_ENERGY = {
     "bowl_shelf": {"grasp": "l1", "place": "l1"},
     "handle_grasp": {"grasp": "l1"},
 }
-"""Energy per task and pose kind, as the reference configs set it (spec §3.2, §9.6)."""
+"""Energy per task and pose kind, as the reference configs set it."""
 
 QUERY_POINTS = {"lndf": 1000, "elndf": 1000, "ndf": 500}
-"""Query points per set: L-NDF's 1000; NDF's reference query sets have 500 (spec §3.6, §4.3)."""
+"""Query points per set: L-NDF's 1000; NDF's reference query sets have 500."""
 
 
 def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> PoseOptimizerConfig:
     """L-NDF and E-L-NDF: random translation and the task's energy; NDF: starts at the cloud mean, L1, the
-    network at every step (spec §4.3). Both get our coarse start (10 starts) and 200 steps
+    network at every step. Both get our coarse start (10 starts) and 200 steps
     (``PoseOptimizerConfig.reference()`` for the reference's loop); NDF scores 500 coarse
     candidates rather than 2000, as its network costs ~15x more per point."""
     if method == "lndf":
