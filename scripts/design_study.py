@@ -25,6 +25,7 @@ import tyro
 
 from lndf.model import load_model
 from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
+from lndf.training.data import SensorNoise
 from lndf.training.metrics import EvalConfig, evaluate_model
 from lndf.training.trainer import train
 
@@ -40,6 +41,7 @@ def candidates() -> dict[str, TrainConfig]:
         "lndf_xview": r(lndf, **cross_view_overrides(lndf)),
         "elndf": r(elndf, **cross_view_overrides(elndf, False)),
         "elndf_xview": elndf,
+        "elndf_xview_noisy": r(elndf, sensor_noise=SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.02)),
     }
 
 
@@ -48,7 +50,7 @@ class Study:
     """Train design candidates for a fixed budget each and score them on validation objects."""
 
     candidates: tuple[str, ...] = ()
-    """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview)."""
+    """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()

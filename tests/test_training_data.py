@@ -113,3 +113,25 @@ def test_cross_view_batches_swap_only_the_second_cloud(shards):
     assert shared.float().mean() > 0.4 and not torch.equal(a.cloud_rot, b.cloud_rot)
     with pytest.raises(ParameterError, match="second views"):
         ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0, cross_view=True)
+
+
+def test_sensor_noise_makes_holes_and_jitter_and_keeps_the_rest_of_the_batch(shards):
+    from lndf.training.data import SensorNoise
+
+    noise = SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.03)
+    clouds = shards.cloud[:2].astype(np.float64)
+    a = noise.apply(clouds, np.random.default_rng(0))
+    assert a.shape == clouds.shape and np.array_equal(a, noise.apply(clouds, np.random.default_rng(0)))
+    # every corrupted point is a stored point moved by ~sigma, and some stored points are gone
+    d = np.linalg.norm(a[:, :, None] - clouds[:, None], axis=-1).min(axis=2)
+    assert d.max() < 0.002 * 6 and 0.001 < np.median(d) < 0.004
+    missing = np.linalg.norm(clouds[:, :, None] - a[:, None], axis=-1).min(axis=2) > 0.01
+    assert missing.sum(axis=1).min() > 5
+    plain = ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0)
+    noisy = ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0, sensor_noise=noise)
+    p, n = plain.batch(2), noisy.batch(2)
+    assert torch.equal(p.R2, n.R2) and torch.equal(p.labels, n.labels) and not torch.equal(p.cloud, n.cloud)
+    shift = p.queries - n.queries  # the same query points, re-centred on the corrupted cloud's mean
+    assert torch.allclose(shift, shift[:, :1].expand_as(shift), atol=1e-6)
+    with pytest.raises(ParameterError, match="sensor noise"):
+        SensorNoise(sigma_m=-1.0).validate()

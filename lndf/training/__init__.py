@@ -12,6 +12,7 @@ _EXPORTS = {
     "DataError": "data",
     "EvalConfig": "metrics",
     "RunError": "trainer",
+    "SensorNoise": "data",
     "ShardSampler": "data",
     "ShardSet": "data",
     "TrainConfig": "configs",

@@ -13,7 +13,7 @@ from lndf.errors import ParameterError
 from lndf.model.elndf_net import ELNDFConfig
 from lndf.model.lndf_net import LNDFConfig
 from lndf.model.ndf_net import NDFConfig
-from lndf.training.data import DataConfig
+from lndf.training.data import DataConfig, SensorNoise
 
 __all__ = ["TrainConfig", "CONFIG_NAMES", "MODELS", "ModelName", "get_config", "config_from_dict",
            "cross_view_overrides"]
@@ -55,6 +55,8 @@ class TrainConfig:
     contrast_others: int = 256
     """Occupied points besides the anchor in each contrastive row (the reference: 256)."""
     target_offset_m: float = 0.002
+    sensor_noise: SensorNoise = field(default_factory=SensorNoise)
+    """Scan-like noise and holes added to the training clouds at batch time (off by default)."""
     cross_view: bool = False
     """The contrastive copy is a second camera view of the same object (``DataConfig.second_view``)
     instead of a rotated copy of the same view, so positives differ in which points are missing."""
@@ -94,6 +96,7 @@ class TrainConfig:
         self.lndf.validate()
         self.ndf.validate()
         self.elndf.validate()
+        self.sensor_noise.validate()
         self.data.validate()
         self.val_data.validate()
         return self
@@ -114,7 +117,7 @@ def config_from_dict(d: dict[str, Any]) -> TrainConfig:
     """Inverse of ``TrainConfig.to_dict`` (tuples restored)."""
     d = dict(d)
     nested = {"lndf": LNDFConfig, "ndf": NDFConfig, "elndf": ELNDFConfig, "data": DataConfig,
-              "val_data": DataConfig}
+              "val_data": DataConfig, "sensor_noise": SensorNoise}
     for key, cls in nested.items():
         if key in d:
             sub = dict(d[key])

@@ -48,6 +48,7 @@ __all__ = [
     "ShardSet",
     "Batch",
     "ShardSampler",
+    "SensorNoise",
     "random_rotations",
 ]
 
@@ -294,6 +295,49 @@ def generate_shards(cfg: DataConfig, root: str | os.PathLike, *, cloud_fn: Cloud
     return out
 
 
+@dataclass(frozen=True)
+class SensorNoise:
+    """Scan-like corruption of the observed clouds, drawn afresh for every batch (procedural
+    objects seen by perfect ray casting are cleaner than any depth camera). Off by default."""
+
+    sigma_m: float = 0.0
+    """Gaussian noise on every point, metres (depth cameras: ~1-3 mm at a metre)."""
+    holes: int = 0
+    """Regions removed from each cloud, as dark, shiny or grazing patches return nothing; the
+    removed points are replaced by copies of kept ones, so a cloud keeps its size."""
+    hole_radius_m: float = 0.02
+    """Radius of a removed region."""
+
+    @property
+    def active(self) -> bool:
+        return self.sigma_m > 0 or self.holes > 0
+
+    def validate(self) -> "SensorNoise":
+        if self.sigma_m < 0 or self.holes < 0 or self.hole_radius_m <= 0:
+            raise ParameterError("sensor noise needs sigma_m >= 0, holes >= 0 and hole_radius_m > 0")
+        return self
+
+    def apply(self, clouds: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``clouds`` (B, P, 3), metres -> corrupted copies. A hole that would leave fewer than a
+        quarter of a cloud's points is skipped."""
+        out = np.array(clouds, dtype=np.float64)
+        B, P, _ = out.shape
+        for b in range(B):
+            keep = np.ones(P, dtype=bool)
+            for _ in range(self.holes):
+                centre = out[b, rng.integers(P)]
+                trial = keep & (np.linalg.norm(out[b] - centre, axis=1) > self.hole_radius_m)
+                if trial.sum() >= P // 4:
+                    keep = trial
+            if not keep.all():
+                index = np.arange(P)
+                index[~keep] = rng.choice(np.flatnonzero(keep), int((~keep).sum()))
+                out[b] = out[b, index]
+        if self.sigma_m > 0:
+            out += rng.normal(size=out.shape) * self.sigma_m
+        return out
+
+
 @dataclass
 class ShardSet:
     """All samples of a shard folder in memory. ``queries`` (S, 2Q, 3): the first Q occupied;
@@ -358,7 +402,7 @@ class ShardSampler:
     (``seed``, ``step``)."""
 
     def __init__(self, shards: ShardSet, *, batch_size: int, cloud_points: int, queries_per_class: int,
-                 seed: int, cross_view: bool = False) -> None:
+                 seed: int, cross_view: bool = False, sensor_noise: SensorNoise = SensorNoise()) -> None:
         if queries_per_class > shards.queries_per_class:
             raise ParameterError(f"queries_per_class {queries_per_class} exceeds the "
                                  f"{shards.queries_per_class} stored per sample")
@@ -373,6 +417,7 @@ class ShardSampler:
             raise ParameterError("cross-view batches need shards with second views "
                                  "(DataConfig.second_view=True); regenerate the data")
         self.cross_view = cross_view
+        self.sensor_noise = sensor_noise.validate()
 
     def batch(self, step: int) -> Batch:
         rng = np.random.default_rng([self.seed, step])
@@ -384,6 +429,10 @@ class ShardSampler:
         q_idx = np.concatenate([q_occ, q_free], axis=1)
         cloud = self.shards.cloud[idx[:, None], c_idx].astype(np.float64)
         queries = self.shards.queries[idx[:, None], q_idx].astype(np.float64)
+        # Corruption draws from a stream of its own, so the rest of the batch does not change with it.
+        noise_rng = np.random.default_rng([self.seed, step, 1])
+        if self.sensor_noise.active:
+            cloud = self.sensor_noise.apply(cloud, noise_rng)
         R1 = random_rotations(rng, B)
         R2 = random_rotations(rng, B)
         cloud = np.einsum("bij,bnj->bni", R1, cloud)
@@ -395,7 +444,10 @@ class ShardSampler:
         other = cloud
         if self.cross_view:  # drawn last, so the other batch contents do not change with the flag
             c2_idx = np.argsort(rng.random((B, self.shards.cloud2.shape[1])), axis=1)[:, : self.cloud_points]
-            other = np.einsum("bij,bnj->bni", R1, self.shards.cloud2[idx[:, None], c2_idx].astype(np.float64)) - centre
+            other = self.shards.cloud2[idx[:, None], c2_idx].astype(np.float64)
+            if self.sensor_noise.active:
+                other = self.sensor_noise.apply(other, noise_rng)
+            other = np.einsum("bij,bnj->bni", R1, other) - centre
         f32 = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
         return Batch(f32(cloud), f32(queries), f32(labels), f32(np.einsum("bij,bnj->bni", R2, other)),
                      f32(np.einsum("bij,bnj->bni", R2, queries)), f32(R2))

@@ -31,7 +31,7 @@ from torch import nn
 from lndf.errors import LndfError, ParameterError
 from lndf.model.checkpoint import build_model, read_checkpoint, save_checkpoint
 from lndf.training.configs import TrainConfig, config_from_dict
-from lndf.training.data import Batch, CloudFn, ShardSampler, generate_shards, load_shards
+from lndf.training.data import Batch, CloudFn, SensorNoise, ShardSampler, generate_shards, load_shards
 from lndf.training.losses import contrastive_loss, occupancy_bce, sample_contrast_indices
 
 __all__ = ["RunError", "TrainSummary", "resolve_device", "train", "training_step", "validate"]
@@ -96,7 +96,7 @@ def data_sampler(cfg: TrainConfig, data_root: Path, split: str, *, cloud_fn: Clo
     shards = load_shards(generate_shards(data, data_root, cloud_fn=cloud_fn, progress=progress))
     return ShardSampler(shards, batch_size=cfg.batch_size, cloud_points=cfg.cloud_points,
                         queries_per_class=cfg.queries_per_class, seed=cfg.seed if split == "train" else cfg.seed + 1,
-                        cross_view=cfg.cross_view)
+                        cross_view=cfg.cross_view, sensor_noise=cfg.sensor_noise if split == "train" else SensorNoise())
 
 
 @torch.no_grad()
