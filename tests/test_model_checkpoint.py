@@ -8,7 +8,7 @@ import torch
 from lndf.model import CHECKPOINT_FORMAT_VERSION, CheckpointError, default_checkpoint_path, load_model, read_checkpoint
 
 
-@pytest.mark.parametrize("kind", ["lndf", "ndf"])
+@pytest.mark.parametrize("kind", ["lndf", "ndf", "elndf"])
 def test_default_checkpoint_loads_and_runs(kind):
     path = default_checkpoint_path(kind)
     assert path.stat().st_size <= 20 * 1024 * 1024
