@@ -11,6 +11,7 @@ from typing import Annotated, Union
 
 import tyro
 
+from lndf import _cpu
 from lndf.errors import LndfError
 from lndf.dataset.commands import DatasetCommand
 from lndf.demos.commands import DemosCommand
@@ -35,6 +36,7 @@ Command = Union[
 def main(argv: list[str] | None = None) -> int:
     cmd = tyro.cli(Command, args=argv, prog="lndf", config=(tyro.conf.OmitSubcommandPrefixes,))
     try:
+        _cpu.check()
         result = cmd.run()
     except LndfError as exc:
         print(f"lndf: error: {exc}", file=sys.stderr)

@@ -6,6 +6,8 @@ import os
 
 import pytest
 
+import lndf  # noqa: F401  (first, so the CPU code paths are pinned before any test imports numpy or torch)
+
 
 @pytest.fixture(autouse=True, scope="session")
 def _isolated_cache(tmp_path_factory):

@@ -11,12 +11,14 @@ from __future__ import annotations
 import json
 import os
 import statistics
+import sys
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from lndf import _cpu
 from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import paper_value, render_table
 from lndf.evaluation.trial import TrialSpec, run_trial
@@ -71,8 +73,12 @@ class EvalConfig:
 
 
 def _default_demo_dir(task: str) -> Path:
+    """The cached default demos. Pinned runs keep their own copy: demos generated with numpy's
+    AVX-512 loops differ (one mug demo of ten is placed differently on an AVX-512 Xeon), so an
+    unpinned cache would give a pinned run other records than another machine's."""
     root = os.environ.get("LNDF_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "lndf")
-    return Path(root) / "demos" / f"{task}-oracle-seed0-n10"
+    suffix = "" if _cpu.state().mode == "off" else "-avx2"
+    return Path(root) / "demos" / f"{task}-oracle-seed0-n10{suffix}"
 
 
 def load_task_demos(task: str, demos: Path | None = None) -> list:
@@ -91,6 +97,10 @@ def load_task_demos(task: str, demos: Path | None = None) -> list:
     return load_demos(folder)
 
 
+WORKER_TORCH_THREADS = 1
+"""torch threads per worker process; part of a column's CPU code path."""
+
+
 def make_transferer(task: str, method: str, demos: str | Path | None = None, checkpoint: str | Path | None = None,
                     seed: int = 0):
     """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
@@ -100,7 +110,7 @@ def make_transferer(task: str, method: str, demos: str | Path | None = None, che
 
     from lndf.transfer.transfer import FIELD_METHODS, Transferer
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(WORKER_TORCH_THREADS)
     model = None
     if method in FIELD_METHODS:
         from lndf.model import load_model
@@ -292,9 +302,10 @@ def _same_settings(stored: dict, current: dict) -> bool:
     return filled(stored, current) == current
 
 
-def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec]]:
-    """Check ``cfg`` against the settings its folder was started with; the finished records and
-    the trials still to run."""
+def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec], bool]:
+    """Check ``cfg`` against the settings and the CPU code path its folder was started with; the
+    finished records, the trials still to run, and whether the folder's code path is unknown
+    (written before code paths were recorded: resumed as it is, and left unrecorded)."""
     cfg.validate()
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -302,18 +313,30 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec]]:
     skip = ("out", "workers", "trials") + (("split",) if cfg.split == "test" else ())  # older folders lack it
     cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in skip}
     cfg_json["method_settings"] = _method_settings(cfg)
-    if config_path.exists() and not _same_settings(json.loads(config_path.read_text()), cfg_json):
-        raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
-    _atomic_write(config_path, json.dumps(cfg_json, indent=1))
+    path = _cpu.code_path(WORKER_TORCH_THREADS)
     log_path = out / "trials.jsonl"
     done = read_records(log_path)
+    unknown_path = False
+    if config_path.exists():
+        stored = json.loads(config_path.read_text())
+        stored_path = stored.pop("cpu_code_path", None)
+        if not _same_settings(stored, cfg_json):
+            raise ParameterError(f"{out} holds an evaluation with other settings ({config_path}); use another --out")
+        unknown_path = stored_path is None and bool(done)
+        if stored_path not in (None, path):
+            raise ParameterError(f"{out} was run on CPU code path [{_cpu.describe(stored_path)}], this run is on "
+                                 f"[{_cpu.describe(path)}]; resume it where {_cpu.PIN_ENV} gives that path "
+                                 "(docs/evaluation.md) or use another --out")
+    if not unknown_path:
+        cfg_json["cpu_code_path"] = path
+    _atomic_write(config_path, json.dumps(cfg_json, indent=1))
     if log_path.exists() and log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
         with open(log_path, "a") as log:
             log.write("\n")  # end a line cut short by an interruption, so the next record starts clean
     todo = [TrialSpec(cfg.task, cfg.method, cfg.pose, i, cfg.seed, cfg.test_class,
                       None if cfg.objects_dir is None else str(cfg.objects_dir), cfg.split)
             for i in range(cfg.trials) if i not in done]
-    return done, todo
+    return done, todo, unknown_path
 
 
 def _transferer_key(cfg: EvalConfig) -> TransfererKey:
@@ -331,10 +354,16 @@ def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -
 
     if workers < 1:
         raise ParameterError("workers must be >= 1")
-    prepared = [_prepare(cfg) for cfg in cfgs]  # every config is checked before any trial runs
+    checked = [_prepare(cfg) for cfg in cfgs]  # every config is checked before any trial runs
+    prepared = [(done, todo) for done, todo, _ in checked]
     left = [len(todo) for _, todo in prepared]
     summaries: dict[int, dict] = {}
     jobs = [(c, todo[i]) for i in range(max(left, default=0)) for c, (_, todo) in enumerate(prepared) if i < len(todo)]
+    unknown = [cfg.out for cfg, (_, todo, unknown_path) in zip(cfgs, checked) if todo and unknown_path]
+    if unknown:
+        which = f"{unknown[0]} predates" if len(unknown) == 1 else f"{len(unknown)} columns (e.g. {unknown[0]}) predate"
+        print(f"lndf: note: {which} CPU code-path records (the code path of the trials there is unknown); new "
+              f"trials run on [{_cpu.describe(_cpu.code_path(WORKER_TORCH_THREADS))}]", file=sys.stderr)
     if jobs:
         for task, demos in dict.fromkeys((cfg.task, cfg.demos) for cfg in cfgs):
             load_task_demos(task, demos)  # default demos are generated here once, not raced for by workers

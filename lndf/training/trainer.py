@@ -18,6 +18,7 @@ import csv
 import json
 import math
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from lndf import _cpu
 from lndf.errors import LndfError, ParameterError
 from lndf.model.checkpoint import build_model, read_checkpoint, save_checkpoint
 from lndf.training.configs import TrainConfig, config_from_dict
@@ -202,6 +204,13 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False, device
         if stored.to_dict() | {"steps": 0, "max_minutes": 0} != cfg.to_dict() | {"steps": 0, "max_minutes": 0}:
             raise RunError(f"{out_dir} was started with a different config; resume with the same "
                            "--config/--model (only --steps may change)")
+    code_path = _cpu.code_path(torch.get_num_threads())
+    stored_path = code_path if payload is None else payload.get("cpu_code_path")
+    if dev.type == "cpu" and stored_path != code_path:
+        so_far = ("predates CPU code-path records" if stored_path is None
+                  else f"was trained on CPU code path [{_cpu.describe(stored_path)}]")
+        print(f"lndf: note: {out_dir} {so_far}; it continues on [{_cpu.describe(code_path)}]"
+              f"{', so not bit-identically' if stored_path else ''}", file=sys.stderr)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
 
@@ -222,7 +231,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False, device
 
     def checkpoint(step: int, elapsed: float) -> None:
         save_checkpoint(ckpt_path, model, train_config=cfg.to_dict(), step=step, elapsed_s=elapsed,
-                        optimizer=optimizer.state_dict())
+                        optimizer=optimizer.state_dict(), cpu_code_path=code_path)
         _write_rows(out_dir / "train.csv", TRAIN_FIELDS, train_rows)
         _write_rows(out_dir / "val.csv", VAL_FIELDS, val_rows)
         _plot(out_dir, train_rows, val_rows)
@@ -261,7 +270,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False, device
             if last:
                 break
     bar.close()
-    save_checkpoint(out_dir / "model.pt", model, train_config=cfg.to_dict(), step=step, elapsed_s=elapsed)
+    save_checkpoint(out_dir / "model.pt", model, train_config=cfg.to_dict(), step=step, elapsed_s=elapsed,
+                    cpu_code_path=code_path)
     final_val = {k: float(v) for k, v in val_rows[-1].items() if k != "step"} if val_rows else {}
     if stop.requested:
         bar.write(f"stopped by signal after step {step + 1}; continue with --resume")

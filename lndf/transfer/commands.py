@@ -30,8 +30,10 @@ class Transfer:
 
     def run(self) -> int:
         import numpy as np
+        import torch
 
-        from lndf.evaluation.runner import load_task_demos
+        from lndf import _cpu
+        from lndf.evaluation.runner import WORKER_TORCH_THREADS, load_task_demos
         from lndf.objects.io import ImportOptions, import_mesh, require_watertight
         from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
         from lndf.sim.checks import grasp_check, place_check
@@ -39,6 +41,7 @@ class Transfer:
         from lndf.tasks import get_task
         from lndf.transfer.transfer import Transferer
 
+        torch.set_num_threads(WORKER_TORCH_THREADS)  # as an evaluation worker: the same bits on any CPU
         task = get_task(self.task)
         mesh, report = import_mesh(self.mesh, ImportOptions())
         require_watertight(mesh, str(self.mesh))
@@ -55,6 +58,7 @@ class Transfer:
         grasp = transferer.grasp(cloud)
         g = grasp_check(scene, T_world_obj, grasp.T_world_tcp)
         result = {"mesh": str(self.mesh), "units": report.units_used, "up": report.up_used, "cloud_points": len(cloud),
+                  "cpu_code_path": _cpu.code_path(WORKER_TORCH_THREADS),
                   "grasp": {"T_world_tcp": grasp.T_world_tcp.round(4).tolist(), "energy": grasp.energy,
                             "seconds": round(grasp.seconds, 2), "success": g.success, "reason": g.reason}}
         T_place = None
