@@ -18,6 +18,7 @@ __all__ = [
     "random_rotation",
     "quat_wxyz_from_matrix",
     "matrix_from_quat_wxyz",
+    "quats_wxyz_sign_continuous",
     "rotation_about_axis",
     "rotation_angle_deg",
 ]
@@ -88,6 +89,34 @@ def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:
     x, y, z, w = Rotation.from_matrix(R).as_quat()
     q = np.array([w, x, y, z])
     return q if w >= 0 else -q
+
+
+def quats_wxyz_sign_continuous(quats_wxyz: np.ndarray, first_near: np.ndarray | None = None,
+                               align_to: np.ndarray | None = None) -> np.ndarray:
+    """Signs of a (N, 4) quaternion sequence (w, x, y, z) chosen so that it never jumps to the
+    antipode (q and -q are the same rotation): a copy where consecutive rows have a dot product
+    >= 0.
+
+    ``first_near`` (4,): the first row takes the sign nearer this quaternion (so sequences that
+    start alike get alike signs); default: the first row as given. ``align_to`` (N, 4): instead,
+    each row takes the sign of the row of ``align_to`` beside it (a commanded orientation beside
+    the observed one); the result is then continuous wherever ``align_to`` is and the two
+    differ by less than 180 degrees of rotation.
+    """
+    q = np.array(quats_wxyz, dtype=np.float64, copy=True).reshape(-1, 4)
+    if len(q) == 0:
+        return q
+    if align_to is not None:
+        ref = np.asarray(align_to, dtype=np.float64).reshape(q.shape)
+        q[np.einsum("ij,ij->i", q, ref) < 0] *= -1.0
+        return q
+    if first_near is not None and float(np.dot(q[0], np.asarray(first_near, dtype=np.float64))) < 0:
+        q[0] *= -1.0
+    # Flip each row against the previous (already fixed) one: the cumulative product of the
+    # pairwise signs.
+    pair = np.einsum("ij,ij->i", q[1:], q[:-1])
+    signs = np.concatenate([[1.0], np.cumprod(np.where(pair < 0, -1.0, 1.0))])
+    return q * signs[:, None]
 
 
 def matrix_from_quat_wxyz(q: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ from lndf.dataset import (
 )
 from lndf.dataset import delete_episodes as lndf_delete_episodes
 from lndf.geometry import quat_wxyz_from_matrix
+from lndf.tasks import get_task
 from tests.dataset_demos import assert_demos_equal, oracle_demos
 
 REPO = "tester/lndf_demos"
@@ -94,10 +95,75 @@ def test_lerobot_loads_it_and_a_dataloader_iterates(demos, dataset):
     assert n == total
     first = ds[0]
     T = demos[0].trajectory.T_world_tcp[0]
-    expected = np.concatenate([T[:3, 3], quat_wxyz_from_matrix(T[:3, :3]), [demos[0].trajectory.gripper_opening_m[0]]])
-    np.testing.assert_allclose(first["observation.state"].numpy(), expected, atol=1e-6)
-    np.testing.assert_allclose(first["action"].numpy(), demos[0].trajectory.action[0], atol=1e-6)
-    assert first["task"] == demos[0].task
+    state = first["observation.state"].numpy()
+    np.testing.assert_allclose(state[[0, 1, 2, 7]], [*T[:3, 3], demos[0].trajectory.gripper_opening_m[0]], atol=1e-6)
+    assert abs(np.dot(state[3:7], quat_wxyz_from_matrix(T[:3, :3]))) == pytest.approx(1.0, abs=1e-6)
+    action = first["action"].numpy()
+    np.testing.assert_allclose(action[[0, 1, 2, 7]], demos[0].trajectory.action[0, [0, 1, 2, 7]], atol=1e-6)
+    assert abs(np.dot(action[3:7], demos[0].trajectory.action[0, 3:7])) == pytest.approx(1.0, abs=1e-6)
+    assert first["task"] == get_task(demos[0].task).description
+
+
+def _episodes(ds):
+    ep = ds.hf_dataset["episode_index"]
+    cols = {k: np.asarray(ds.hf_dataset.with_format("numpy")[k]) for k in
+            ("observation.state", "action", "observation.environment_state", "next.done", "next.success",
+             "lndf.T_world_tcp", "lndf.T_world_obj", "frame_index")}
+    ep = np.asarray(ep)
+    for e in np.unique(ep):
+        rows = np.flatnonzero(ep == e)
+        yield int(e), {k: v[rows[np.argsort(cols["frame_index"][rows])]] for k, v in cols.items()}
+
+
+def test_policy_features_quaternions_never_jump_sign(demos, dataset):
+    """No sign jump in any quaternion of any episode (q -> -q is the same rotation but a jumping
+    regression target), state and action on the same sign, and every quaternion still the
+    rotation of the exact poses; object pose, next.done and next.success per frame."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from scipy.spatial.transform import Rotation
+
+    from lndf.geometry import matrix_from_quat_wxyz
+
+    ds = LeRobotDataset(REPO, root=dataset)
+    raw_flips = 0
+    for e, c in _episodes(ds):
+        d = demos[e]
+        q_state, q_action, q_obj = c["observation.state"][:, 3:7], c["action"][:, 3:7], c["observation.environment_state"][:, 3:7]
+        for name, q in (("state", q_state), ("action", q_action), ("object", q_obj)):
+            steps = np.einsum("ij,ij->i", q[1:], q[:-1])
+            assert steps.min() > 0.5, f"episode {e}: {name} quaternion jumps sign (min dot {steps.min():.3f})"
+        assert np.einsum("ij,ij->i", q_state, q_action).min() > 0.5, f"episode {e}: state and action on opposite signs"
+        raw = np.stack([quat_wxyz_from_matrix(T.reshape(4, 4)[:3, :3]) for T in c["lndf.T_world_tcp"]])
+        raw_flips += int((np.einsum("ij,ij->i", raw[1:], raw[:-1]) < 0).sum())
+        for q, T in ((q_state, c["lndf.T_world_tcp"]), (q_obj, c["lndf.T_world_obj"])):
+            R = np.stack([matrix_from_quat_wxyz(x) for x in q.astype(np.float64)])
+            err = (Rotation.from_matrix(R).inv() * Rotation.from_matrix(T.reshape(-1, 4, 4)[:, :3, :3])).magnitude()
+            assert err.max() < 1e-3
+        np.testing.assert_allclose(c["observation.environment_state"][:, :3], c["lndf.T_world_obj"][:, [3, 7, 11]],
+                                   atol=1e-6)
+        R_act = np.stack([matrix_from_quat_wxyz(x) for x in d.trajectory.action[:, 3:7]])
+        R_pol = np.stack([matrix_from_quat_wxyz(x) for x in q_action.astype(np.float64)])
+        assert (Rotation.from_matrix(R_act).inv() * Rotation.from_matrix(R_pol)).magnitude().max() < 1e-3
+        done = c["next.done"].reshape(-1)
+        assert done[-1] and not done[:-1].any()
+        assert c["next.success"].reshape(-1).tolist() == [False] * (len(done) - 1) + [bool(d.trajectory.success)]
+    # What this guards against: the w >= 0 convention flips the TCP quaternion of these demos.
+    assert raw_flips > 0
+    info = json.loads((dataset / "meta" / "info.json").read_text())
+    assert info["features"]["observation.environment_state"]["names"] == layout.ENV_STATE_NAMES
+
+
+def test_sign_continuous_quaternions_unit():
+    from lndf.geometry import quats_wxyz_sign_continuous
+
+    rng = np.random.default_rng(3)
+    angles = np.linspace(0.0, 3.0, 40)
+    q = np.column_stack([np.cos(angles / 2), np.sin(angles / 2) * 0.6, np.sin(angles / 2) * 0.8, 0 * angles])
+    flipped = q * rng.choice([-1.0, 1.0], size=(40, 1))
+    fixed = quats_wxyz_sign_continuous(flipped, first_near=[1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(fixed, q)
+    np.testing.assert_allclose(quats_wxyz_sign_continuous(-q, align_to=q), q)
+    assert quats_wxyz_sign_continuous(np.zeros((0, 4))).shape == (0, 4)
 
 
 def test_append_demos(demos, tmp_path, monkeypatch):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from collections import Counter
 
-from lndf.dataset.layout import ACTION_NAMES, STATE_NAMES
+from lndf.dataset.layout import ACTION_NAMES, ENV_STATE_NAMES, STATE_NAMES
 
 __all__ = ["card_description", "readme"]
 
@@ -27,7 +27,13 @@ def card_description(summary: dict) -> str:
         f"simulation. {ok} of {summary['episodes']} episodes succeeded in simulation (see `lndf/episodes.parquet`).",
         "",
         f"- `observation.state` (float32): {', '.join(STATE_NAMES)} (metres, world frame, quaternion w x y z).",
-        f"- `action` (float32): {', '.join(ACTION_NAMES)}.",
+        f"- `observation.environment_state` (float32): {', '.join(ENV_STATE_NAMES)} (the object's pose).",
+        f"- `action` (float32): {', '.join(ACTION_NAMES)}. Every quaternion is sign-continuous along its "
+        "episode, and the action's on the state's sign.",
+        "- `next.done` (bool): the episode's last frame; `next.success` (bool): the last frame of an episode "
+        "that succeeded in simulation.",
+        "- `task`: the instruction in words (e.g. \"grasp a mug by its rim and hang it by the handle on the rack "
+        "peg\"); the task id is in `lndf/episodes.parquet`.",
         f"- `observation.images.*`: {cams}.",
         *(["- `observation.depth.*`: metric depth of the same cameras (lerobot's depth video, read back in mm)."]
           if summary.get("depth") else []),

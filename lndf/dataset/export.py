@@ -95,22 +95,44 @@ def _check_demos(demos: Sequence[Demo], fps: int | None) -> int:
     return round(rate)
 
 
+TOP_DOWN_TCP_QUAT_WXYZ = np.array([0.0, 1.0, 0.0, 0.0])
+"""The TCP pointing straight down (approach -z): each episode's first state quaternion takes the
+sign nearer this one, so episodes that start alike carry alike quaternions."""
+IDENTITY_QUAT_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
+
+
 def _frame_columns(demo: Demo, uid: int) -> dict[str, np.ndarray]:
-    from lndf.geometry import quat_wxyz_from_matrix
+    """The frame table of one episode. Quaternions in ``observation.state``, ``action`` and
+    ``observation.environment_state`` are sign-continuous (q and -q are one rotation; a
+    policy regressing them must never see the target jump to the antipode): along the
+    episode, and the action's beside the state's of the same frame."""
+    from lndf.geometry import quat_wxyz_from_matrix, quats_wxyz_sign_continuous
 
     t = demo.trajectory
     n = len(t)
     T_tcp = np.asarray(t.T_world_tcp, dtype=np.float64)
-    quats = np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_tcp])
+    T_obj = np.asarray(t.T_world_obj, dtype=np.float64)
+    quats = quats_wxyz_sign_continuous(np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_tcp]),
+                                       first_near=TOP_DOWN_TCP_QUAT_WXYZ)
     opening = np.asarray(t.gripper_opening_m, dtype=np.float64)
     state = np.column_stack([T_tcp[:, :3, 3], quats, opening]).astype(np.float32)
     action = np.asarray(t.action, dtype=np.float64)
+    policy_action = action.copy()
+    policy_action[:, 3:7] = quats_wxyz_sign_continuous(action[:, 3:7], align_to=quats)
+    obj_quats = quats_wxyz_sign_continuous(np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_obj]),
+                                           first_near=IDENTITY_QUAT_WXYZ)
+    env_state = np.column_stack([T_obj[:, :3, 3], obj_quats]).astype(np.float32)
     phase_index = np.array([PHASES.index(p) for p in t.phase], dtype=np.int64)
+    done = np.zeros((n, 1), dtype=bool)
+    done[-1] = True
     return {
         "observation.state": state,
-        "action": action.astype(np.float32),
+        "observation.environment_state": env_state,
+        "action": policy_action.astype(np.float32),
+        "next.done": done,
+        "next.success": done & bool(t.success),
         "lndf.T_world_tcp": T_tcp.reshape(n, 16),
-        "lndf.T_world_obj": np.asarray(t.T_world_obj, dtype=np.float64).reshape(n, 16),
+        "lndf.T_world_obj": T_obj.reshape(n, 16),
         "lndf.gripper_opening_m": opening.reshape(n, 1),
         "lndf.action": action,
         "lndf.time_s": np.asarray(t.time_s, dtype=np.float64).reshape(n, 1),
@@ -119,6 +141,15 @@ def _frame_columns(demo: Demo, uid: int) -> dict[str, np.ndarray]:
         "lndf.phase_index": phase_index.reshape(n, 1),
         "lndf.episode_uid": np.full((n, 1), uid, dtype=np.int64),
     }
+
+
+def task_instruction(task: str) -> str:
+    """The natural-language task string stored per frame (what language-conditioned policies
+    read), e.g. "grasp a mug by its rim and hang it by the handle on the rack peg"; the task id
+    stays in the side table."""
+    from lndf.tasks import TASKS
+
+    return TASKS[task].description if task in TASKS else task
 
 
 def _side_row(demo: Demo, episode_index: int, uid: int, mesh_file: str) -> dict:
@@ -258,12 +289,14 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
             raise DatasetError(f"demo {i} duplicates an episode already in the dataset (same object, poses and states)")
         uids.add(uid)
         columns = _frame_columns(demo, uid)
+        # A dataset written before a feature existed keeps its schema when appended to.
+        columns = {k: v for k, v in columns.items() if k in ds.meta.features}
         if cameras:
             for cam, frames in render_episode(demo, cameras, width, height, depth).items():
                 columns[layout.IMAGE_PREFIX + cam] = frames["rgb"]
                 if depth:
                     columns[layout.DEPTH_PREFIX + cam] = frames["depth"]
-        _lerobot.write_episode(ds, columns, demo.task)
+        _lerobot.write_episode(ds, columns, task_instruction(demo.task))
         index = first_index + i
         rel = layout.mesh_file(str(demo.object_ref.get("object_id") or f"object_{index:06d}"))
         if not (root / rel).exists():

@@ -4,7 +4,16 @@ Frame table (lerobot features, one row per frame):
 
 - ``observation.state`` float32 (8): TCP position (m, world), TCP orientation quaternion
   (w, x, y, z), gripper opening (m) — what a policy observes;
+- ``observation.environment_state`` float32 (7): object position (m, world) and orientation
+  quaternion (w, x, y, z);
 - ``action`` float32 (8): commanded TCP position, quaternion (w, x, y, z), commanded opening;
+  every quaternion is sign-continuous along its episode, and the action's takes the sign of the
+  state's beside it (the first state quaternion the sign nearer a top-down TCP, the first
+  object quaternion the sign nearer the identity);
+- ``next.done`` bool: True on an episode's last frame; ``next.success`` bool: True on the last
+  frame of an episode that succeeded in simulation;
+- ``task`` (lerobot's per-frame task string): the task's instruction in words
+  (``lndf.tasks.Task.description``); the task id is in the side table;
 - ``observation.images.<camera>`` (optional): RGB video re-rendered from the MuJoCo state;
 - ``observation.depth.<camera>`` (optional): metric depth video (lerobot's depth pipeline:
   12-bit log quantisation between 0.01 and 10 m, lossless HEVC; read back in millimetres);
@@ -38,7 +47,7 @@ from lndf.dataset.errors import (
     NotADatasetError,
 )
 
-__all__ = ["FORMAT", "SIDE_DIR", "SIDE_TABLE", "FORMAT_FILE", "OBJECTS_DIR", "STATE_NAMES", "ACTION_NAMES",
+__all__ = ["FORMAT", "SIDE_DIR", "SIDE_TABLE", "FORMAT_FILE", "OBJECTS_DIR", "STATE_NAMES", "ENV_STATE_NAMES", "ACTION_NAMES",
            "IMAGE_PREFIX", "DEPTH_PREFIX", "LNDF_FEATURES", "CODEBASE_VERSION", "check_repo_id", "mesh_file", "read_info", "check_lndf_features", "frame_features"]
 
 FORMAT = "lndf-lerobot-1"
@@ -52,6 +61,7 @@ DEPTH_PREFIX = "observation.depth."
 ROBOT_TYPE = "lndf_parallel_gripper"
 
 STATE_NAMES = ["tcp_x_m", "tcp_y_m", "tcp_z_m", "tcp_qw", "tcp_qx", "tcp_qy", "tcp_qz", "gripper_opening_m"]
+ENV_STATE_NAMES = ["obj_x_m", "obj_y_m", "obj_z_m", "obj_qw", "obj_qx", "obj_qy", "obj_qz"]
 ACTION_NAMES = ["target_tcp_x_m", "target_tcp_y_m", "target_tcp_z_m", "target_tcp_qw", "target_tcp_qx",
                 "target_tcp_qy", "target_tcp_qz", "target_gripper_opening_m"]
 _POSE_NAMES = [f"T{i}{j}" for i in range(4) for j in range(4)]
@@ -66,7 +76,10 @@ def frame_features(nq: int, nv: int, image_shapes: dict[str, tuple[int, int]], d
     ``depth`` adds a depth video per camera."""
     f = {
         "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
+        "observation.environment_state": {"dtype": "float32", "shape": (7,), "names": ENV_STATE_NAMES},
         "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES},
+        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+        "next.success": {"dtype": "bool", "shape": (1,), "names": None},
         "lndf.T_world_tcp": {"dtype": "float64", "shape": (16,), "names": _POSE_NAMES},
         "lndf.T_world_obj": {"dtype": "float64", "shape": (16,), "names": _POSE_NAMES},
         "lndf.gripper_opening_m": {"dtype": "float64", "shape": (1,), "names": ["gripper_opening_m"]},
