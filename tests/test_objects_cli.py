@@ -56,7 +56,7 @@ def test_add_handle_to_a_user_bowl_in_centimetres(tmp_path, capsys):
     src = tmp_path / "bowl_cm.obj"
     bowl.export(src)
     code, out, _ = run(capsys, "objects", "add-handle", str(src), str(tmp_path / "bowl_handle.glb"))
-    assert code == 0 and "(cm, z-up)" in out
+    assert code == 0 and "(cm, z-up)" in out and "round about z" in out
     result = trimesh.load(tmp_path / "bowl_handle.glb", force="mesh")
     assert result.is_watertight and result.body_count == 1 and result.euler_number == bowl.euler_number - 2
     assert 0.15 < result.extents[1] < 0.17, "converted to metres"
@@ -92,8 +92,15 @@ def test_bad_inputs_get_one_clear_message_and_no_output(tmp_path, capsys):
     can = trimesh.creation.cylinder(radius=0.04, height=0.12, sections=32)
     can.update_faces(abs(can.face_normals[:, 2]) < 0.5)  # sides only: two 32-edge holes
     open_path = save_mesh(can, tmp_path / "open.ply")
-    code, _, err = run(capsys, "objects", "add-handle", str(open_path), str(out_mesh))
-    _assert_clean_error(code, err, "open.ply", "not watertight")
+    code, out, err = run(capsys, "objects", "add-handle", str(open_path), str(tmp_path / "closed.ply"))
+    assert code == 0 and "filled holes" in out and "Traceback" not in err, "an open can is closed, not refused"
+
+    lid = trimesh.creation.box([0.1, 0.1, 0.02])
+    lid.update_faces(lid.face_normals[:, 2] > 0.99)  # only the flat top: a sheet
+    sheet = save_mesh(lid, tmp_path / "lid.obj")
+    code, _, err = run(capsys, "objects", "add-handle", str(sheet), str(out_mesh))
+    _assert_clean_error(code, err, "lid.obj", "flat sheet", "not an object")
+    assert len(err.strip().splitlines()) == 1, err
 
     bowl = save_mesh(trimesh.creation.cylinder(radius=0.05, height=0.1), tmp_path / "can.stl")
     code, _, err = run(capsys, "objects", "add-handle", str(bowl), str(out_mesh), "--tube-radius-m", "0.5")

@@ -91,7 +91,7 @@ def test_unreadable_inputs_raise_clear_errors(tmp_path):
         read_mesh_file(empty)
     flat = tmp_path / "flat.obj"
     flat.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
-    with pytest.raises(MeshError, match="degenerate"):
+    with pytest.raises(MeshError, match="flat sheet.*not an object"):
         read_mesh_file(flat)
 
 

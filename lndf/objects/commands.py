@@ -60,10 +60,12 @@ class Generate:
 
 @dataclass
 class AddHandle:
-    """Attach a handle to a watertight mesh (a bowl, a bottle, anything with an outer wall).
+    """Attach a handle to a mesh (a bowl, a bottle, anything with an outer wall).
 
-    The input is first brought into the canonical frame (metres, Z-up, base at z = 0); the
-    output is written in that frame."""
+    The input is first brought into the canonical frame (metres, Z-up, base at z = 0) and
+    closed if it is open (holes filled, parts merged; the Hausdorff distance to the file's
+    surface is printed); the output is written in that frame. Only a file that is not an object
+    (no faces, a point set, a flat sheet) is refused."""
 
     input: tyro.conf.Positional[Path]
     """Mesh to modify (obj/stl/ply/glb/off)."""
@@ -86,7 +88,7 @@ class AddHandle:
     units: Units = "auto"
     """Units of the input file."""
     up: UpAxis = "auto"
-    """Up axis of the input file."""
+    """Up axis of the input file ("auto": the axis it is round about; the output says why)."""
 
     def run(self) -> int:
         from lndf.objects.handles import HandleSpec, attach_handle
@@ -94,12 +96,13 @@ class AddHandle:
 
         _check_path(self.output, WRITE_FORMATS, "writable formats are")
         mesh, report = import_mesh(self.input, ImportOptions(units=self.units, up=self.up))
-        require_watertight(mesh, str(self.input))
+        require_watertight(mesh, str(self.input))  # import closes anything that is an object
         spec = HandleSpec(self.height_frac, self.azimuth_deg, self.span_m, self.reach_m, self.tube_radius_m, self.shape, self.tilt)
         result, handle = attach_handle(mesh, spec)
         save_mesh(result, self.output)
         s = handle.spec
         print(f"{self.input} ({report.units_used}, {report.up_used}-up) -> {self.output}")
+        print(f"import: {report.summary()}")
         print(f"handle: {s.shape}, span {s.span_m * 100:.1f} cm, reach {s.reach_m * 100:.1f} cm, tube radius "
               f"{s.tube_radius_m * 1000:.1f} mm; finger hole {handle.clearance_m * 100:.1f} x {handle.opening_m * 100:.1f} cm")
         print(f"result: watertight, {result.body_count} component, Euler number {mesh.euler_number} -> {result.euler_number}, "
