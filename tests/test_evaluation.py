@@ -11,7 +11,7 @@ import pytest
 import lndf.evaluation.runner as runner
 from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import COLUMNS, render_table
-from lndf.evaluation.runner import EvalConfig, evaluate
+from lndf.evaluation.runner import EvalConfig, evaluate, read_records
 
 
 @pytest.fixture(scope="module")
@@ -28,12 +28,14 @@ def bottle_demos(tmp_path_factory):
 @pytest.fixture()
 def cheap_geom(monkeypatch):
     """The Geom baseline with fewer RANSAC iterations, so a trial takes seconds."""
+    from lndf.transfer.clearance import ClearanceConfig
     from lndf.transfer.geom import GeomConfig
     from lndf.transfer.transfer import Transferer
 
-    def cheap(task, method, demos, checkpoint, seed):
+    def cheap(task, method, demos, checkpoint, seed, clearance=False):
         return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
-                          geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed))
+                          geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed),
+                          clearance=ClearanceConfig(enabled=clearance))
 
     monkeypatch.setattr(runner, "make_transferer", cheap)
 
@@ -245,3 +247,21 @@ def test_elndf_transfers_with_the_same_interface(bottle_demos):
     assert np.all(np.diff(a.energies) >= 0)
     place = tr.place(cloud)
     assert place.T_world_motion.shape == (4, 4)
+    assert a.clearance is not None and place.clearance is not None, "clearance is on by default"
+    np.testing.assert_allclose(place.T_world_query, np.linalg.inv(place.T_world_motion) @ tr.sets["place"].T_world_frame,
+                               atol=1e-9)
+
+
+def test_clearance_is_recorded_and_never_mixed_with_runs_without_it(tmp_path, bottle_demos, cheap_geom):
+    cfg = dict(task="bottle_shelf", method="geom", pose="upright", test_class="bottle", demos=bottle_demos,
+               workers=1, seed=3)
+    evaluate(EvalConfig(trials=1, out=tmp_path / "on", clearance=True, **cfg), progress=False)
+    record = read_records(tmp_path / "on" / "trials.jsonl")[0]
+    for kind in ("grasp", "place"):
+        assert set(record[kind]["clearance"]) == {"shift_mm", "points_before", "points_after", "clear"}
+    settings = json.loads((tmp_path / "on" / "config.json").read_text())["method_settings"]
+    assert settings["clearance"]["enabled"] is True
+    with pytest.raises(ParameterError, match="other settings"):
+        evaluate(EvalConfig(trials=2, out=tmp_path / "on", clearance=False, **cfg), progress=False)
+    evaluate(EvalConfig(trials=1, out=tmp_path / "off", **cfg), progress=False)
+    assert "clearance" not in read_records(tmp_path / "off" / "trials.jsonl")[0]["grasp"]

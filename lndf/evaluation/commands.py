@@ -44,6 +44,10 @@ class Eval:
     """Network checkpoint; default: the shipped one for the method."""
     split: Literal["test", "val"] = "test"
     """Objects from the class's test split, or "val" (seeds training never sees, to choose models on)."""
+    clearance: bool = False
+    """Move each predicted grasp or placement the shortest distance out of collision with the
+    observed cloud, the table and the fixture before the physics check (off: the paper's
+    protocol, poses executed as predicted)."""
     suite: Literal["table1"] | None = None
     """Run every column of the paper's Table I, all through one pool of --workers processes,
     trials round-robin over the columns (stopping early leaves every column grown evenly)."""
@@ -64,11 +68,12 @@ class Eval:
                 raise ParameterError("give --task (or --suite table1)")
             summary = evaluate(EvalConfig(self.task, self.method, self.pose, self.trials, self.out, self.test_class,
                                           self.objects, self.demos, self.checkpoint, self.workers, self.seed,
-                                          split=self.split))
+                                          split=self.split, clearance=self.clearance))
             print(json.dumps(summary))
             return 0
         cfgs = [EvalConfig(task, method, pose, self.trials, self.out / pose / method / f"{task}__{cls}", cls,
-                           None, self.demos, self.checkpoint, self.workers, self.seed, split=self.split)
+                           None, self.demos, self.checkpoint, self.workers, self.seed, split=self.split,
+                           clearance=self.clearance)
                 for pose in self.poses for method in self.methods for task, cls, _ in COLUMNS]
         if self.report_only:
             summaries = [s for s in map(gather, cfgs) if s is not None]

@@ -43,6 +43,10 @@ class EvalConfig:
     split: str = "test"
     """Objects of ``test_class`` from its "test" split, or "val": held-out train-split seeds for
     choosing between models."""
+    clearance: bool = False
+    """Move predicted poses out of collision with the observed cloud and the fixture before
+    they are checked (``lndf.transfer.clearance``). Off: the poses are executed as the method
+    predicts them, the protocol of the shipped Table I records."""
 
     def validate(self) -> None:
         from lndf.objects.families import CATEGORIES
@@ -102,12 +106,13 @@ WORKER_TORCH_THREADS = 1
 
 
 def make_transferer(task: str, method: str, demos: str | Path | None = None, checkpoint: str | Path | None = None,
-                    seed: int = 0):
+                    seed: int = 0, clearance: bool = False):
     """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
-    unless given), single-threaded torch (one per worker process; Geom's Open3D threads are
-    ``GeomConfig.threads``, also one)."""
+    unless given), collision clearance on or off, single-threaded torch (one per worker
+    process; Geom's Open3D threads are ``GeomConfig.threads``, also one)."""
     import torch
 
+    from lndf.transfer.clearance import ClearanceConfig
     from lndf.transfer.transfer import FIELD_METHODS, Transferer
 
     torch.set_num_threads(WORKER_TORCH_THREADS)
@@ -116,10 +121,11 @@ def make_transferer(task: str, method: str, demos: str | Path | None = None, che
         from lndf.model import load_model
 
         model = load_model(checkpoint, kind=method)
-    return Transferer(task, load_task_demos(task, None if demos is None else Path(demos)), method, model, seed=seed)
+    return Transferer(task, load_task_demos(task, None if demos is None else Path(demos)), method, model, seed=seed,
+                      clearance=ClearanceConfig(enabled=clearance))
 
 
-TransfererKey = tuple  # make_transferer's arguments: (task, method, demos, checkpoint, seed)
+TransfererKey = tuple  # make_transferer's arguments: (task, method, demos, checkpoint, seed, clearance)
 _WORKER_TRANSFERERS: dict[TransfererKey, Any] = {}
 """A worker process's transferers, built on first use: one pool serves every column of a suite."""
 
@@ -267,19 +273,21 @@ def _method_settings(cfg: EvalConfig) -> dict:
     import hashlib
 
     from lndf.tasks import get_task
+    from lndf.transfer.clearance import ClearanceConfig
     from lndf.transfer.geom import GeomConfig
     from lndf.transfer.transfer import optimizer_config_for
 
+    # Only when on: folders written before clearance existed hold runs without it.
+    clearance = {"clearance": asdict(ClearanceConfig())} if cfg.clearance else {}
     if cfg.method == "geom":
-        # Records from before 2026-12-12 differ: grasp and placement registered separately, and
-        # a demo whose ICP found nothing was ranked by its RANSAC fitness.
-        return {"geom": asdict(GeomConfig()), "registration": "once per demo, shared by grasp and place; ICP fitness picks"}
+        return {"geom": asdict(GeomConfig()), **clearance,
+                "registration": "once per demo, shared by grasp and place; ICP fitness picks"}
     from lndf.model import default_checkpoint_path
 
     ckpt = Path(cfg.checkpoint) if cfg.checkpoint is not None else default_checkpoint_path(cfg.method)
     kinds = ("grasp", "place") if get_task(cfg.task).has_place else ("grasp",)
     return {"checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16],
-            **{kind: asdict(optimizer_config_for(cfg.method, cfg.task, kind)) for kind in kinds}}
+            **{kind: asdict(optimizer_config_for(cfg.method, cfg.task, kind)) for kind in kinds}, **clearance}
 
 
 def _same_settings(stored: dict, current: dict) -> bool:
@@ -341,7 +349,7 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec], bool]:
 
 def _transferer_key(cfg: EvalConfig) -> TransfererKey:
     return (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
-            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed)
+            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance)
 
 
 def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -> list[dict]:

@@ -154,6 +154,8 @@ def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
         g = grasp_check(scene, pose.T_world_obj, grasp.T_world_tcp)
         record["grasp"] = {"success": bool(g.success), "reason": g.reason, "energy": grasp.energy,
                            "seconds": round(grasp.seconds, 3), "steps": grasp.iterations, "T_world_tcp": grasp.T_world_tcp.round(6).tolist()}
+        if grasp.clearance is not None:
+            record["grasp"]["clearance"] = grasp.clearance.to_dict()
         if proc is not None:
             try:
                 cands = [pose.T_world_obj @ C for C in grasp_candidates(sim_obj, task.grasp_kind)]
@@ -169,6 +171,8 @@ def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
             record["place"] = {"success": bool(p.success), "reason": p.reason, "success_lax": bool(p.success_lax),
                                "energy": place.energy, "seconds": round(place.seconds, 3), "steps": place.iterations,
                                "T_world_obj_place": T_place.round(6).tolist()}
+            if place.clearance is not None:
+                record["place"]["clearance"] = place.clearance.to_dict()
             if proc is not None:
                 try:
                     cands = placement_candidates(sim_obj, task.place_kind)

@@ -17,6 +17,7 @@ import numpy as np
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, transform_points
 from lndf.tasks import get_task
+from lndf.transfer.clearance import Clearance, ClearanceConfig, clear_grasp, clear_place
 from lndf.transfer.geom import GeomConfig, GeomResult, prepare, register_to_demos
 from lndf.transfer.optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
 from lndf.transfer.query_points import QuerySet, grasp_query_set, place_query_set
@@ -75,6 +76,9 @@ class Prediction:
     T_world_motion: np.ndarray | None = None
     iterations: int = 0
     """Optimiser steps taken (0 for Geom)."""
+    clearance: Clearance | None = None
+    """What collision clearance moved (None: clearance off); ``T_world_query`` and
+    ``T_world_motion`` are after it, ``candidates`` as the method found them."""
 
     @property
     def T_world_tcp(self) -> np.ndarray:
@@ -87,11 +91,14 @@ class Transferer:
     """Encodes a task's demos once; then ``grasp(cloud)`` and ``place(cloud)`` on new objects.
 
     Each demo provides ``cloud_world`` (observed at the start, object at ``T_world_obj_start``),
-    ``T_world_tcp_grasp`` and, for placing tasks, ``T_world_obj_place``."""
+    ``T_world_tcp_grasp`` and, for placing tasks, ``T_world_obj_place``. With ``clearance``
+    enabled (the default) a predicted pose that would put the gripper into the observed cloud
+    or the table, or the object into the fixture, is moved the shortest distance out of it
+    (``lndf.transfer.clearance``)."""
 
     def __init__(self, task: str, demos: Sequence, method: Method = "lndf", model=None, *,
                  n_query: int | None = None, seed: int = 0, optimizer_overrides: dict | None = None,
-                 geom_config: GeomConfig | None = None):
+                 geom_config: GeomConfig | None = None, clearance: ClearanceConfig | None = None):
         spec = get_task(task)
         if method not in METHODS:
             raise ParameterError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -101,6 +108,8 @@ class Transferer:
         if wrong:
             raise ParameterError(f"the demos are for task(s) {', '.join(wrong)}, not {task!r}; pass demos of {task}")
         self.task, self.method, self.seed = task, method, seed
+        self.fixture = spec.fixture
+        self.clearance = (clearance or ClearanceConfig()).validate()
         self.overrides = optimizer_overrides or {}
         self.geom_config = geom_config or GeomConfig(seed=seed)
         n_query = n_query or QUERY_POINTS.get(method, 1000)
@@ -153,6 +162,13 @@ class Transferer:
         if kind == "place":
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
+        if self.clearance.enabled:
+            if kind == "grasp":
+                pred.T_world_query, pred.clearance = clear_grasp(cloud_world, pred.T_world_query, self.clearance)
+            else:
+                pred.T_world_motion, pred.clearance = clear_place(cloud_world, pred.T_world_motion, self.fixture,
+                                                                  self.clearance)
+                pred.T_world_query = invert_T(pred.T_world_motion) @ qs.T_world_frame
         return pred
 
     def _geom_registration(self, cloud_world: np.ndarray, seed: int) -> GeomResult:

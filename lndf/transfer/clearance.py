@@ -1,0 +1,211 @@
+"""Clearance: move a transferred pose the shortest distance out of collision with what the robot
+observes and knows, before it is executed.
+
+Descriptor matching places a gripper or an object to within a few millimetres to centimetres;
+a grasp whose fingers end 5 mm inside the mug's wall, or a bowl placed 2 cm into the shelf
+plate, is the right pose slightly off, and a robot would never execute it: its planner collision-
+checks the target against the observed cloud and the known fixtures. Here that check is made
+with the observed object cloud only (never the object's mesh): the open gripper's palm, fingers
+and pads (``lndf.sim.solids``) must enclose no cloud point and stay above the table top; an
+object moved to its placement must have no cloud point inside the rack or the shelf. When the
+predicted pose fails, the smallest translation on a lattice (``step_m`` apart, at most
+``max_shift_m`` long) that passes is applied; if none passes the pose is left as it was.
+
+The grasp is shifted in the TCP frame, the placement in the world frame. The rotation is never
+changed, so a wrongly turned pose stays wrong: clearance fixes precision, not a descriptor
+failure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lndf.errors import ParameterError
+from lndf.geometry import invert_T, make_T, transform_points
+from lndf.sim.gripper import MAX_OPENING_M
+from lndf.sim.solids import Box, Solid, fixture_solids, gripper_corners_tcp, gripper_solids_tcp
+
+__all__ = ["ClearanceConfig", "Clearance", "clear_grasp", "clear_place"]
+
+
+@dataclass(frozen=True)
+class ClearanceConfig:
+    """Collision clearance of transferred poses against the observed cloud and the fixtures."""
+
+    enabled: bool = True
+    """Shift colliding poses out of collision (off: execute poses as the descriptors put them)."""
+    grasp_margin_m: float = 0.002
+    """Cloud points closer than this to the gripper count as inside."""
+    place_margin_m: float = 0.005
+    """Cloud points closer than this to the fixture count as inside. Larger than the grasp's:
+    the cameras do not see the underside the object stood on, and an object released a few
+    millimetres high simply settles."""
+    max_shift_m: float = 0.03
+    """Longest translation tried."""
+    step_m: float = 0.002
+    """Lattice spacing of the translations tried."""
+
+    def validate(self) -> "ClearanceConfig":
+        margins_ok = min(self.grasp_margin_m, self.place_margin_m) >= 0
+        if not margins_ok or not self.max_shift_m > 0 or not 0 < self.step_m <= self.max_shift_m:
+            raise ParameterError("clearance needs margins >= 0 and 0 < step_m <= max_shift_m")
+        if self.max_shift_m / self.step_m > 40:
+            raise ParameterError(f"max_shift_m / step_m must be <= 40 (got {self.max_shift_m / self.step_m:.0f}): "
+                                 "the lattice grows with its cube")
+        return self
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """What clearance did: ``shift_m`` (3,) applied (TCP frame for a grasp, world for a
+    placement), the cloud points in collision before and after, and whether the result is clear."""
+
+    shift_m: np.ndarray
+    points_before: int
+    points_after: int
+    clear: bool
+
+    @property
+    def distance_m(self) -> float:
+        return float(np.linalg.norm(self.shift_m))
+
+    def to_dict(self) -> dict:
+        return {"shift_mm": round(self.distance_m * 1000, 2), "points_before": self.points_before,
+                "points_after": self.points_after, "clear": self.clear}
+
+
+def _lattice_axis(cfg: ClearanceConfig) -> np.ndarray:
+    n = int(np.floor(cfg.max_shift_m / cfg.step_m + 1e-9))
+    return np.arange(-n, n + 1) * cfg.step_m
+
+
+def _aligned_half(solid: Solid) -> tuple[np.ndarray, np.ndarray] | None:
+    """Centre and half extents of a box whose axes are the frame's axes (in any order), else None."""
+    if not isinstance(solid, Box):
+        return None
+    abs_R = np.abs(solid.T_frame_box[:3, :3])
+    if not np.allclose(np.sort(abs_R, axis=1)[:, :2], 0, atol=1e-9):
+        return None
+    return solid.T_frame_box[:3, 3], abs_R @ np.asarray(solid.half_m)
+
+
+def _blocked_by_box(points: np.ndarray, centre: np.ndarray, half: np.ndarray, axis: np.ndarray,
+                    step: float) -> np.ndarray:
+    """Lattice cells (shifts of the points) that put any point inside an axis-aligned box. Each
+    point forbids a box of shifts; they are summed into a difference array (+1 / -1 at the 8
+    corners of each), whose running sums along the three axes count the forbidding points."""
+    n, size = len(axis) // 2, len(axis)
+    lo = np.ceil((centre - half - points) / step - 1e-9).astype(np.int64) + n
+    hi = np.floor((centre + half - points) / step + 1e-9).astype(np.int64) + n
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, size - 1)
+    keep = np.all(lo <= hi, axis=1)
+    lo, hi = lo[keep], hi[keep] + 1
+    diff = np.zeros((size + 1,) * 3, dtype=np.int64)
+    for cx in (0, 1):
+        for cy in (0, 1):
+            for cz in (0, 1):
+                idx = tuple(np.where(c, hi[:, k], lo[:, k]) for k, c in enumerate((cx, cy, cz)))
+                np.add.at(diff, idx, (-1) ** (cx + cy + cz))
+    return diff.cumsum(0).cumsum(1).cumsum(2)[:size, :size, :size] > 0
+
+
+def _blocked_by_solid(points: np.ndarray, solid: Solid, shifts: np.ndarray, margin_m: float,
+                      batch: int = 2048) -> np.ndarray:
+    """Any solid, point by point: (K,) whether each shift puts a point inside."""
+    out = np.zeros(len(shifts), dtype=bool)
+    if len(points) == 0:
+        return out
+    for i in range(0, len(shifts), batch):
+        part = shifts[i:i + batch]
+        moved = (points[None, :, :] + part[:, None, :]).reshape(-1, 3)
+        out[i:i + batch] = solid.inside(moved, margin_m).reshape(len(part), len(points)).any(axis=1)
+    return out
+
+
+def _near(points: np.ndarray, corners: np.ndarray, reach_m: float) -> np.ndarray:
+    """The points within ``reach_m`` of the axis-aligned box around ``corners``: only they can
+    collide under a shift of at most ``reach_m`` minus the margin."""
+    lo, hi = corners.min(axis=0) - reach_m, corners.max(axis=0) + reach_m
+    return points[np.all((points >= lo) & (points <= hi), axis=1)]
+
+
+def _thinned(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """One point per ``voxel_m`` cell (the point-by-point test's cost follows the count)."""
+    if len(points) == 0:
+        return points
+    _, first = np.unique(np.floor(points / voxel_m).astype(np.int64), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margin_m: float, allowed=None) -> Clearance:
+    """The shortest lattice shift of ``points`` (the points move, not the solids) that leaves no
+    point inside a solid (grown by the margin) and that ``allowed`` (shifts (K, 3) -> (K,) bool)
+    accepts; no shift if none does."""
+    reach = cfg.max_shift_m + margin_m
+    near = {id(s): _near(points, s.corners(), reach) for s in solids}
+    before = sum(int(s.inside(near[id(s)], margin_m).sum()) for s in solids)
+    zero = np.zeros((1, 3))
+    if before == 0 and (allowed is None or bool(allowed(zero)[0])):
+        return Clearance(np.zeros(3), 0, 0, True)
+    axis = _lattice_axis(cfg)
+    shifts = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    norms = np.linalg.norm(shifts, axis=1)
+    free = norms <= cfg.max_shift_m + 1e-12
+    if allowed is not None:
+        free &= allowed(shifts)
+    for solid in solids:
+        pts = near[id(solid)]
+        aligned = _aligned_half(solid)
+        if aligned is not None:
+            free &= ~_blocked_by_box(pts, aligned[0], aligned[1] + margin_m, axis, cfg.step_m).reshape(-1)
+        else:
+            candidates = np.flatnonzero(free)
+            hit = _blocked_by_solid(_thinned(pts, cfg.step_m / 2), solid, shifts[candidates], margin_m)
+            free[candidates[hit]] = False
+    if not free.any():
+        return Clearance(np.zeros(3), before, before, False)
+    options = np.flatnonzero(free)
+    best = options[np.lexsort((shifts[options, 2], shifts[options, 1], shifts[options, 0], norms[options]))[0]]
+    return Clearance(shifts[best].copy(), before, 0, True)
+
+
+def clear_grasp(cloud_world: np.ndarray, T_world_tcp: np.ndarray, config: ClearanceConfig | None = None,
+                opening_m: float = MAX_OPENING_M, table_top_z_m: float | None = 0.0) -> tuple[np.ndarray, Clearance]:
+    """``T_world_tcp`` moved (in its own frame) the shortest distance that leaves the open
+    gripper enclosing no point of ``cloud_world`` and, unless ``table_top_z_m`` is None, above
+    the table top."""
+    cfg = (config or ClearanceConfig()).validate()
+    T_world_tcp = np.asarray(T_world_tcp, dtype=np.float64)
+    solids = gripper_solids_tcp(opening_m)
+    corners_tcp = gripper_corners_tcp(opening_m)
+    # Shifting the gripper by s in its frame is shifting the points by -s.
+    cloud_tcp = transform_points(invert_T(T_world_tcp), np.asarray(cloud_world, dtype=np.float64))
+    allowed = None
+    if table_top_z_m is not None:
+        R, t = T_world_tcp[:3, :3], T_world_tcp[:3, 3]
+        corner_z = corners_tcp @ R[2] + t[2]
+
+        def allowed(shifts_points: np.ndarray) -> np.ndarray:  # gripper shifted by -shift
+            return (corner_z[None, :] - (shifts_points @ R[2])[:, None]).min(axis=1) >= table_top_z_m
+
+    result = _search(cloud_tcp, solids, cfg, cfg.grasp_margin_m, allowed)
+    shift_tcp = -result.shift_m
+    return T_world_tcp @ make_T(None, shift_tcp), Clearance(shift_tcp, result.points_before, result.points_after,
+                                                            result.clear)
+
+
+def clear_place(cloud_world: np.ndarray, T_world_motion: np.ndarray, fixture: str,
+                config: ClearanceConfig | None = None) -> tuple[np.ndarray, Clearance]:
+    """``T_world_motion`` (observed object -> placement) followed by the shortest world
+    translation that leaves no point of the moved ``cloud_world`` inside the fixture."""
+    cfg = (config or ClearanceConfig()).validate()
+    T_world_motion = np.asarray(T_world_motion, dtype=np.float64)
+    solids = fixture_solids(fixture)
+    moved = transform_points(T_world_motion, np.asarray(cloud_world, dtype=np.float64))
+    if not solids:
+        return T_world_motion, Clearance(np.zeros(3), 0, 0, True)
+    result = _search(moved, solids, cfg, cfg.place_margin_m)
+    return make_T(None, result.shift_m) @ T_world_motion, result
+

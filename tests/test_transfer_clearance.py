@@ -1,0 +1,92 @@
+"""Clearance moves a colliding pose out of collision, judged by physics: a grasp pushed into the
+mug and a bowl sunk into the shelf fail their checks, and pass once cleared."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lndf.demos.oracle import grasp_candidates, placement_candidates
+from lndf.errors import ParameterError
+from lndf.geometry import invert_T, make_T, rotation_about_axis
+from lndf.objects.families import make_object
+from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+from lndf.sim.checks import grasp_check, place_check
+from lndf.sim.scene import Scene, SceneConfig, SimObject
+from lndf.sim.solids import gripper_corners_tcp
+from lndf.transfer.clearance import ClearanceConfig, clear_grasp, clear_place
+
+
+@pytest.fixture(scope="module")
+def mug():
+    scene = Scene(SimObject.from_procedural(make_object("mug", 7)), SceneConfig(fixture="rack"))
+    T_obj = make_T(rotation_about_axis([0, 0, 1], 0.4), [0.01, -0.02, 0.0])
+    scene.reset(T_obj)
+    cloud = scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
+    yield scene, T_obj, cloud
+    scene.close()
+
+
+@pytest.fixture(scope="module")
+def bowl():
+    scene = Scene(SimObject.from_procedural(make_object("bowl", 7)), SceneConfig(fixture="shelf"))
+    T_obj = make_T(rotation_about_axis([0, 0, 1], -0.3), [0.0, 0.01, 0.0])
+    scene.reset(T_obj)
+    cloud = scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
+    yield scene, T_obj, cloud
+    scene.close()
+
+
+def test_a_clear_grasp_is_left_alone(mug):
+    scene, T_obj, cloud = mug
+    T_tcp = T_obj @ grasp_candidates(scene.obj, "rim")[0]
+    cleared, info = clear_grasp(cloud, T_tcp)
+    assert info.clear and info.points_before == 0 and info.distance_m == 0
+    np.testing.assert_array_equal(cleared, T_tcp)
+
+
+def test_a_grasp_pushed_into_the_mug_is_cleared_and_then_holds(mug):
+    scene, T_obj, cloud = mug
+    good = T_obj @ grasp_candidates(scene.obj, "rim")[0]
+    pushed = good @ make_T(None, [0.0, 0.0, 0.05])  # 5 cm further along the approach: palm on the rim
+    assert grasp_check(scene, T_obj, pushed).reason == "start_in_penetration"
+    cleared, info = clear_grasp(cloud, pushed)
+    assert info.clear and info.points_before > 0 and info.points_after == 0
+    assert 0.005 < info.distance_m <= 0.03
+    np.testing.assert_allclose(cleared[:3, :3], pushed[:3, :3])  # only translated
+    res = grasp_check(scene, T_obj, cleared)
+    assert res.success, res
+
+
+def test_a_grasp_into_the_table_is_lifted_above_it(mug):
+    _, _, cloud = mug
+    T_tcp = make_T(rotation_about_axis([1, 0, 0], np.pi), [0.25, 0.0, 0.004])  # top-down, pads 5.5 mm into the table
+    corners_z = lambda T: (gripper_corners_tcp() @ T[:3, :3].T + T[:3, 3])[:, 2]  # noqa: E731
+    assert corners_z(T_tcp).min() < 0
+    cleared, info = clear_grasp(cloud, T_tcp)
+    assert info.clear and corners_z(cleared).min() >= 0
+    assert cleared[2, 3] > T_tcp[2, 3]
+    _, no_table = clear_grasp(cloud, T_tcp, table_top_z_m=None)
+    assert no_table.distance_m == 0
+
+
+def test_a_bowl_sunk_into_the_shelf_is_raised_and_then_stands(bowl):
+    scene, T_obj, cloud = bowl
+    place = placement_candidates(scene.obj, "shelf_upright")[0]
+    sunk = make_T(None, [0.0, 0.0, -0.03]) @ place
+    assert place_check(scene, sunk).reason == "start_in_penetration"
+    motion = sunk @ invert_T(T_obj)
+    cleared, info = clear_place(cloud, motion, "shelf")
+    assert info.clear and info.points_before > 0
+    assert info.shift_m[2] > 0.01
+    res = place_check(scene, cleared @ T_obj)
+    assert res.success, res
+    unchanged, none = clear_place(cloud, motion, "none")
+    assert none.distance_m == 0 and np.array_equal(unchanged, motion)
+
+
+def test_clearance_config_is_checked():
+    with pytest.raises(ParameterError, match="step_m"):
+        ClearanceConfig(step_m=0.0).validate()
+    with pytest.raises(ParameterError, match="lattice"):
+        ClearanceConfig(max_shift_m=0.1, step_m=0.001).validate()
