@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One-time (and idempotent) set-up: system packages, the Python 3.12 virtual environment in
-# .venv, and this project installed into it in editable mode with its test extras.
+# .venv, and this project installed into it in editable mode with its test and policy extras.
 # Re-running is cheap: it reinstalls only when pyproject.toml changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,7 +10,16 @@ cd "$(dirname "$0")/.."
 #                                                      (RGB frames for datasets; depth also works without GL)
 #   libusb-1.0-0  - loaded by open3d (the Geom baseline's registration)
 #   chromium      - the real browser the studio's browser tests drive (never a downloaded one)
+#   libavdevice<N> - FFmpeg's shared libraries (it pulls libavcodec, libavformat, libavfilter,
+#                    libswscale ...), which torchcodec, lerobot's default video decoder, loads;
+#                    without them every dataset open logs a torchcodec traceback and lerobot-info
+#                    fails. The package name carries the FFmpeg soname: the first this release has.
 APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libusb-1.0-0 chromium)
+if ! ldconfig -p 2>/dev/null | grep -q 'libavdevice\.so\.'; then
+  for pkg in libavdevice61 libavdevice60 libavdevice59 libavdevice58; do
+    if apt-cache show "$pkg" >/dev/null 2>&1; then APT_PACKAGES+=("$pkg"); break; fi
+  done
+fi
 missing=()
 for pkg in "${APT_PACKAGES[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
@@ -52,6 +61,6 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "setup: installing lndf-studio and its dependencies into .venv (first time: a few minutes)"
   # (pip's warnings about find-links folders of this machine's pip config are noise: hidden)
   .venv/bin/python -m pip install -q --upgrade pip 2> >(grep -v "^WARNING: Location 'file:" >&2) >/dev/null
-  .venv/bin/python -m pip install -q -e '.[test]' 2> >(grep -v "^WARNING: Location 'file:" >&2)
+  .venv/bin/python -m pip install -q -e '.[test,policy]' 2> >(grep -v "^WARNING: Location 'file:" >&2)
   echo "$want" > "$stamp"
 fi

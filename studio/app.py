@@ -49,6 +49,8 @@ class StudioConfig:
     """Task the demos are for (mug_rack, bowl_shelf, bottle_shelf, handle_grasp)."""
     session: Path = Path("lndf-studio-session")
     """Session folder: demos, uploads and exports are kept here and restored on restart."""
+    export_video: bool = True
+    """Export writes RGB video of the four scene cameras and the wrist camera (Record never renders)."""
 
 
 def _T_from_gizmo(position, wxyz) -> np.ndarray:
@@ -405,7 +407,8 @@ class Studio:
             raise SessionError("no demos to export yet: record some first")
         out = self.session.resolve(Path("export") / name)
         out.parent.mkdir(exist_ok=True)
-        return Path(export_demos(demos, out, repo_id=repo_id, overwrite=True))
+        cameras = "all" if self.config.export_video else ()
+        return Path(export_demos(demos, out, repo_id=repo_id, cameras=cameras, overwrite=True))
 
     def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf") -> dict:
         """Load a new object, transfer the session's demos to it, put the gripper and the

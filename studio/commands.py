@@ -18,13 +18,15 @@ class StudioCommand:
     """Task to author demos for: mug_rack, bowl_shelf, bottle_shelf or handle_grasp."""
     session: Path = Path("lndf-studio-session")
     """Session folder (created; restored on restart)."""
+    export_video: bool = True
+    """Export writes RGB video of the four scene cameras and the wrist camera; --no-export-video: states only."""
 
     def run(self) -> int:
         import time
 
         from studio.app import StudioConfig, serve
 
-        studio = serve(StudioConfig(self.host, self.port, self.task, self.session))
+        studio = serve(StudioConfig(self.host, self.port, self.task, self.session, self.export_video))
         try:
             while True:
                 time.sleep(1.0)

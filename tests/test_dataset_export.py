@@ -402,13 +402,19 @@ def test_stale_temps_of_a_killed_write_are_cleaned_up(demos, dataset, tmp_path):
 def test_cli_export_info_and_errors(demos, tmp_path, capsys):
     source = export_demos(demos[:2], tmp_path / "demos", repo_id=REPO, progress=False)
     out = tmp_path / "ds"
-    assert main(["dataset", "export", "--demos", str(source), "--out", str(out), "--repo-id", REPO]) == 0
+    # Video of every camera by default (tiny images keep the test fast); --no-video: none.
+    assert main(["dataset", "export", "--demos", str(source), "--out", str(out), "--repo-id", REPO,
+                 "--image-size", "32", "24"]) == 0
     assert "wrote 2 episodes" in capsys.readouterr().out
     for a, b in zip(demos[:2], load_demos(out)):
         assert_demos_equal(a, b)
     assert main(["dataset", "info", str(out)]) == 0
     text = capsys.readouterr().out
     assert "LeRobot v3.0, 2 episodes" in text and "lndf.qpos" in text
+    assert "cameras: cam_yaw020, cam_yaw160, cam_yaw210, cam_yaw330, wrist" in text
+    assert main(["dataset", "export", "--demos", str(source), "--out", str(tmp_path / "states"), "--no-video"]) == 0
+    capsys.readouterr()
+    assert dataset_info(tmp_path / "states")["cameras"] == []
     assert main(["dataset", "info", str(out), "--json-output"]) == 0
     assert json.loads(capsys.readouterr().out)["episodes"] == 2
     more = export_demos([demos[2]], tmp_path / "more", repo_id=REPO, progress=False)

@@ -57,14 +57,21 @@ def _quiet_datasets() -> Iterator[None]:
 
 @contextlib.contextmanager
 def _quiet_ffmpeg() -> Iterator[None]:
-    """FFmpeg's encoder statistics (libx264 prints a dozen lines per video) only at error level."""
+    """FFmpeg's encoder statistics (libx264 prints a dozen lines per video) only at error level.
+
+    lerobot's encoders hand logging back to FFmpeg's own callback after each video
+    (``restore_default_callback``), which prints everything to the terminal; that hand-back
+    is held off while we write."""
     import av.logging
 
     previous = av.logging.get_level()
+    restore = av.logging.restore_default_callback
     av.logging.set_level(av.logging.ERROR)
+    av.logging.restore_default_callback = lambda: None
     try:
         yield
     finally:
+        av.logging.restore_default_callback = restore
         av.logging.set_level(previous)
 
 
@@ -108,6 +115,15 @@ def _encoders(features: dict, video_codec: str | None):
     return rgb, depth
 
 
+def _streaming(features: dict) -> dict:
+    """Writer options for datasets with video: frames go straight to the encoder threads
+    (lerobot's streaming encoding) instead of being staged as PNG files and encoded when the
+    episode is saved — no PNG round trip, and encoding overlaps rendering."""
+    if not any(f["dtype"] == "video" for f in features.values()):
+        return {}
+    return {"streaming_encoding": True, "encoder_queue_maxsize": 256}
+
+
 @contextlib.contextmanager
 def _writing(ds: LeRobotDataset, root: Path, features: dict) -> Iterator[LeRobotDataset]:
     try:
@@ -131,7 +147,7 @@ def writer(root: Path, repo_id: str, fps: int, features: dict, *, robot_type: st
     rgb, depth = _encoders(features, video_codec)
     ds = LeRobotDataset.create(repo_id, int(fps), features, root=root, robot_type=robot_type,
                                use_videos=video_codec is not None, rgb_encoder=rgb, depth_encoder=depth,
-                               video_backend=VIDEO_BACKEND)
+                               video_backend=VIDEO_BACKEND, **_streaming(features))
     with _writing(ds, root, features):
         yield ds
 
@@ -144,7 +160,7 @@ def appender(root: Path, repo_id: str, features: dict, *, video_codec: str | Non
     rgb, depth = _encoders(features, video_codec)
     with _quiet_datasets():
         ds = LeRobotDataset.resume(repo_id, root=root, rgb_encoder=rgb, depth_encoder=depth,
-                                   video_backend=VIDEO_BACKEND)
+                                   video_backend=VIDEO_BACKEND, **_streaming(features))
     with _writing(ds, root, features):
         yield ds
 

@@ -21,8 +21,11 @@ class Export:
     """Output dataset folder (must not exist unless --overwrite)."""
     repo_id: str = "local/lndf_demos"
     """Dataset id USER/NAME recorded in the dataset (and used by 'push' unless it names another)."""
-    cameras: tuple[str, ...] = ()
-    """Demo cameras to re-render as RGB video observation.images.<name>, or 'all'; none by default."""
+    cameras: tuple[str, ...] = ("all",)
+    """Cameras to re-render as RGB video observation.images.<name>: 'all' (the four scene cameras
+    and the wrist camera on the gripper) or names (cam_yaw020 cam_yaw160 cam_yaw210 cam_yaw330 wrist)."""
+    video: bool = True
+    """Store camera video; --no-video writes states, actions and object poses only (fast, small)."""
     image_size: tuple[int, int] = (320, 240)
     """Rendered image width and height (pixels)."""
     video_codec: Literal["h264", "hevc", "libsvtav1"] = "h264"
@@ -43,9 +46,7 @@ class Export:
             append_demos(self.out, demos)
             print(f"appended {len(demos)} episodes ({frames} frames) to {self.out}")
             return 0
-        cameras = list(self.cameras)
-        if cameras == ["all"]:
-            cameras = [c.name for c in demos[0].cameras]
+        cameras = list(self.cameras) if self.video else []
         out = export_demos(demos, self.out, repo_id=self.repo_id, cameras=cameras, image_size=self.image_size,
                            video_codec=self.video_codec, depth=self.depth, overwrite=self.overwrite)
         print(f"wrote {len(demos)} episodes ({frames} frames) to {out}")

@@ -22,7 +22,11 @@ from lndf.dataset.errors import DatasetError, FeatureMismatchError, SideTableErr
 from lndf.demos.record import Demo
 from lndf.sim.trajectory import PHASES
 
-__all__ = ["export_demos", "append_demos", "episode_uid", "jsonable", "write_side_table", "side_rows_for"]
+__all__ = ["export_demos", "append_demos", "episode_uid", "jsonable", "write_side_table", "side_rows_for",
+           "camera_names", "ALL_CAMERAS"]
+
+ALL_CAMERAS = "all"
+"""Camera spec for the demos' scene cameras (the four reference cameras) plus the wrist camera."""
 
 
 def jsonable(x):
@@ -99,6 +103,23 @@ TOP_DOWN_TCP_QUAT_WXYZ = np.array([0.0, 1.0, 0.0, 0.0])
 """The TCP pointing straight down (approach -z): each episode's first state quaternion takes the
 sign nearer this one, so episodes that start alike carry alike quaternions."""
 IDENTITY_QUAT_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def camera_names(demos: Sequence[Demo], cameras: Sequence[str] | str) -> list[str]:
+    """Camera names to render: ``"all"`` (or ``["all"]``) is the first demo's scene cameras plus
+    the wrist camera on the gripper (``lndf.sim.cameras.WRIST_CAMERA``); other names are kept
+    as given (``render_episode`` checks them)."""
+    from lndf.sim.cameras import WRIST_CAMERA
+
+    names = [cameras] if isinstance(cameras, str) else list(cameras)
+    if ALL_CAMERAS in names:
+        if len(names) > 1:
+            raise DatasetError(f"cameras: {ALL_CAMERAS!r} names every camera; give it alone, not with {names}")
+        names = [c.name for c in demos[0].cameras] if demos else []
+        names += [] if WRIST_CAMERA in names else [WRIST_CAMERA]
+    if len(set(names)) != len(names):
+        raise DatasetError(f"cameras {names} name a camera twice")
+    return names
 
 
 def _frame_columns(demo: Demo, uid: int) -> dict[str, np.ndarray]:
@@ -315,12 +336,13 @@ def _summary(rows: list[dict], fps: int, cameras: list[str], depth: bool, licens
 
 
 def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: str = "local/lndf_demos",
-                 fps: int | None = None, cameras: Sequence[str] = (), image_size: tuple[int, int] = (320, 240),
+                 fps: int | None = None, cameras: Sequence[str] | str = (), image_size: tuple[int, int] = (320, 240),
                  video_codec: str = "h264", depth: bool = False, license: str = "apache-2.0",
                  overwrite: bool = False, progress: bool = True) -> Path:
     """Write ``demos`` as one LeRobot v3.0 dataset at ``out_dir``; returns the folder.
 
-    ``cameras``: names (from each demo's ``cameras``) to re-render as RGB video
+    ``cameras``: names (from each demo's ``cameras``, or the wrist camera ``"wrist"``), or
+    ``"all"`` for all of them, to re-render as RGB video
     ``observation.images.<name>`` at ``image_size`` (width, height), encoded with
     ``video_codec`` (``h264``, ``hevc`` or ``libsvtav1``); skipped, with a message on stderr,
     when MuJoCo cannot render here; ``depth`` adds ``observation.depth.<name>`` (metric depth
@@ -338,7 +360,7 @@ def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: 
         raise DatasetError(f"{out} already exists; choose another output folder or pass overwrite")
     rate = _check_demos(demos, fps)
     width, height = (int(image_size[0]), int(image_size[1]))
-    cameras = list(cameras)
+    cameras = camera_names(demos, cameras)
     if cameras:
         if not (16 <= width <= 1920 and 16 <= height <= 1080):
             raise DatasetError(f"image_size {image_size} must be within 16x16 .. 1920x1080 pixels")

@@ -48,13 +48,15 @@ def render_episode(demo: Demo, camera_names: list[str], width: int, height: int,
     The scene is rebuilt from ``object_ref`` and the task's fixture; each frame's ``qpos`` is
     set and rendered once per camera (no physics is stepped, so the object's collision hulls
     are not needed). Cameras keep their pose, field of view and clipping planes; the image size
-    is ``width`` x ``height``.
+    is ``width`` x ``height``. ``lndf.sim.cameras.WRIST_CAMERA`` names the camera on the
+    gripper (unless the demo has a camera of that name): its pose follows each frame's TCP.
     """
+    from lndf.sim.cameras import WRIST_CAMERA, wrist_camera
     from lndf.sim.scene import Scene, SceneConfig, SimObject
     from lndf.tasks import get_task
 
     by_name = {c.name: c for c in demo.cameras}
-    unknown = [n for n in camera_names if n not in by_name]
+    unknown = [n for n in camera_names if n not in by_name and n != WRIST_CAMERA]
     if unknown:
         raise DatasetError(f"demo ({demo.task}, {demo.object_ref.get('object_id')}) has no camera "
                            f"{', '.join(unknown)}; its cameras are {', '.join(by_name)}")
@@ -94,7 +96,7 @@ def render_episode(demo: Demo, camera_names: list[str], width: int, height: int,
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             for name in camera_names:
-                cam = by_name[name]
+                cam = by_name.get(name) or wrist_camera(demo.trajectory.T_world_tcp[i], width, height)
                 m.cam_pos[cam_id] = cam.T_world_cam[:3, 3]
                 m.cam_quat[cam_id] = quat_wxyz_from_matrix(cam.T_world_cam[:3, :3])
                 m.cam_fovy[cam_id] = cam.fovy_deg

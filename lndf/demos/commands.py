@@ -31,6 +31,15 @@ class Oracle:
     """Depth backend for the observed clouds."""
     repo_id: str | None = None
     """Dataset id recorded in the dataset (default local/<task>_oracle)."""
+    cameras: tuple[str, ...] = ("all",)
+    """Cameras rendered as RGB video observation.images.<name>: 'all' (the four scene cameras and
+    the wrist camera on the gripper) or names (cam_yaw020 cam_yaw160 cam_yaw210 cam_yaw330 wrist)."""
+    video: bool = True
+    """Store camera video; --no-video writes states, actions and object poses only (fast, small)."""
+    image_size: tuple[int, int] = (320, 240)
+    """Rendered image width and height (pixels)."""
+    video_codec: Literal["h264", "hevc", "libsvtav1"] = "h264"
+    """Video codec (a software encoder; never 'auto', which picks a GPU encoder)."""
     overwrite: bool = False
     """Replace an existing dataset at --out (only once the new one is complete)."""
 
@@ -43,8 +52,14 @@ class Oracle:
             raise DatasetError(f"{self.out} already exists; choose another --out or pass --overwrite")
         t0 = time.perf_counter()
         demos = generate_oracle_demos(self.task, self.count, self.seed, pose_kind=self.pose, backend=self.backend)
-        export_demos(demos, self.out, repo_id=self.repo_id or f"local/{self.task}_oracle", overwrite=self.overwrite)
-        print(f"wrote {len(demos)} verified {self.task} demos to {self.out} in {time.perf_counter() - t0:.1f} s")
+        t1 = time.perf_counter()
+        export_demos(demos, self.out, repo_id=self.repo_id or f"local/{self.task}_oracle",
+                     cameras=list(self.cameras) if self.video else [], image_size=self.image_size,
+                     video_codec=self.video_codec, overwrite=self.overwrite)
+        t2 = time.perf_counter()
+        frames = sum(len(d.trajectory) for d in demos)
+        print(f"wrote {len(demos)} verified {self.task} demos ({frames} frames) to {self.out} in {t2 - t0:.1f} s "
+              f"(demos {t1 - t0:.1f} s, dataset {t2 - t1:.1f} s: {frames / max(t2 - t1, 1e-9):.0f} frames/s)")
         return 0
 
 

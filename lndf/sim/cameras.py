@@ -40,6 +40,9 @@ __all__ = [
     "REFERENCE_FOVY_DEG",
     "look_at",
     "reference_cameras",
+    "WRIST_CAMERA",
+    "T_TCP_WRIST_CAM",
+    "wrist_camera",
     "resolve_backend",
     "gl_available",
     "DepthRenderer",
@@ -193,6 +196,22 @@ def reference_cameras(focus_world=DEFAULT_FOCUS_WORLD, width: int = 640, height:
         offset = REFERENCE_DISTANCE_M * np.array([np.sin(yaw) * np.cos(pitch), -np.cos(yaw) * np.cos(pitch), -np.sin(pitch)])
         cams.append(Camera(f"cam_yaw{int(round(yaw_deg)):03d}", look_at(focus + offset, focus), width, height))
     return cams
+
+
+WRIST_CAMERA = "wrist"
+"""Name of the camera on the gripper (it moves with the TCP; the four reference cameras stay put)."""
+WRIST_FOVY_DEG = 75.0
+T_TCP_WRIST_CAM = look_at(np.array([-0.08, 0.0, -0.035]), np.array([0.0, 0.0, 0.05]), up_world=(-1.0, 0.0, 0.0))
+"""Wrist camera pose in the TCP frame: 8 cm to the side of the fingers (-x, off the closing
+axis y; clear of the palm, which ends 4.5 cm behind the TCP) and 3.5 cm behind the TCP,
+looking 5 cm past it: the fingertips stand left and right at the bottom of the image, with
+the object between them."""
+
+
+def wrist_camera(T_world_tcp: np.ndarray, width: int = 320, height: int = 240) -> Camera:
+    """The wrist camera for a TCP pose ``T_world_tcp``."""
+    return Camera(WRIST_CAMERA, np.asarray(T_world_tcp, dtype=np.float64) @ T_TCP_WRIST_CAM, width, height,
+                  WRIST_FOVY_DEG, 0.01, 2.0)
 
 
 # ----------------------------------------------------------------------------------------
