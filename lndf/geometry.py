@@ -63,14 +63,20 @@ def is_rigid(T: np.ndarray, atol: float = 1e-6) -> bool:
 
 
 def check_rigid(T: np.ndarray, name: str = "pose") -> np.ndarray:
-    """Return ``T`` as float64 or raise ``ValueError`` naming the pose and the problem."""
-    T = np.asarray(T, dtype=np.float64)
+    """Return ``T`` as float64 or raise ``ParameterError`` (an ``LndfError`` and a ``ValueError``,
+    so the CLI and the studio show it as a message) naming the pose and the problem."""
+    from lndf.errors import ParameterError
+
+    try:
+        T = np.asarray(T, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a 4x4 homogeneous matrix of numbers ({exc})") from None
     if T.shape != (4, 4):
-        raise ValueError(f"{name} must be a 4x4 homogeneous matrix, got shape {T.shape}")
+        raise ParameterError(f"{name} must be a 4x4 homogeneous matrix, got shape {T.shape}")
     if not np.all(np.isfinite(T)):
-        raise ValueError(f"{name} contains NaN or infinite values")
+        raise ParameterError(f"{name} contains NaN or infinite values")
     if not is_rigid(T, atol=1e-5):
-        raise ValueError(
+        raise ParameterError(
             f"{name} is not a rigid transform (rotation must be orthonormal with det +1 "
             "and the last row [0, 0, 0, 1])"
         )

@@ -84,33 +84,31 @@ class Studio:
     # ------------------------------------------------------------------------------------
     # Object
 
-    def load_object(self, choice: ObjectChoice, keep_gripper: bool = False) -> str:
-        """Build the scene around ``choice`` (procedural or a mesh file in the session)."""
-        from lndf.objects.families import make_object
-        from lndf.objects.handles import HandleSpec, attach_handle
-        from lndf.objects.io import ImportOptions, import_mesh, require_watertight
-        from lndf.sim.scene import SceneConfig, SimObject, Scene
+    def object_ref(self, choice: ObjectChoice):
+        """The ``ObjectRef`` of ``choice``: what a recorded demo names, and what rebuilds it."""
+        from lndf.objects.ref import ObjectRef
 
         if not 0.5 <= choice.scale <= 2.0:
             raise ParameterError(f"scale must be 0.5-2, got {choice.scale}")
         if choice.kind == "procedural":
-            obj = make_object(choice.category, int(choice.seed))
-            if choice.handle is None:
-                sim_obj = SimObject.from_procedural(obj, choice.scale)
-            else:
-                mesh, _ = attach_handle(obj.mesh, HandleSpec(**choice.handle))
-                mesh.apply_scale(choice.scale)
-                sim_obj = SimObject.from_mesh(mesh, f"{obj.object_id}-h")
-            name = obj.object_id
-        else:
-            path = self.session.resolve(choice.mesh_file or "")
-            mesh, _ = import_mesh(path, ImportOptions())
-            require_watertight(mesh, str(path))
-            if choice.handle is not None:
-                mesh, _ = attach_handle(mesh, HandleSpec(**choice.handle))
-            mesh.apply_scale(choice.scale)
-            name = path.stem
-            sim_obj = SimObject.from_mesh(mesh, name)
+            return ObjectRef.procedural(choice.category, int(choice.seed), float(choice.scale), handle=choice.handle)
+        if not choice.mesh_file:
+            raise SessionError("no mesh file chosen: upload one, or give a path inside the session folder")
+        return ObjectRef.from_file(self.session.resolve(choice.mesh_file), float(choice.scale), handle=choice.handle)
+
+    def load_object(self, choice: ObjectChoice, keep_gripper: bool = False) -> str:
+        """Build the scene around ``choice`` (procedural or a mesh file in the session). For a
+        mesh file, the returned message says what the import did (units, up axis and why,
+        repairs)."""
+        from lndf.sim.scene import SceneConfig, Scene
+
+        ref = self.object_ref(choice)
+        sim_obj = ref.sim_object(self.session.root)
+        name = ref.object_id
+        note = ""
+        if ref.kind == "mesh":
+            _, report = ref.mesh_and_repair(self.session.root)
+            note = f" ({report.summary()})" if report is not None else ""
         scene = Scene(sim_obj, SceneConfig(fixture=self.task.fixture))
         with self.lock:
             if self.scene is not None:
@@ -119,6 +117,7 @@ class Studio:
             self._gripper_bodies = self._gripper_bodies_of(scene)  # hand and fingers: tinted on collision
             self.T_world_obj = make_T(np.eye(3), [0.0, 0.0, -float(sim_obj.mesh.bounds[0, 2])])
             self.session.state.object = choice
+            self.current_object = ref
             state = self.session.state
             if not keep_gripper or state.T_world_tcp is None:
                 state.T_world_tcp = self._default_tcp().tolist()
@@ -129,7 +128,7 @@ class Studio:
             self._apply_gripper()
             if self.server is not None:
                 self._rebuild_view()
-        return f"loaded {name}"
+        return f"loaded {name}{note}"
 
     def new_object(self, category: str, seed: int, scale: float = 1.0) -> str:
         return self.load_object(ObjectChoice("procedural", category, int(seed), float(scale)))
@@ -351,9 +350,8 @@ class Studio:
     def record(self):
         """Synthesise the full trajectory from the current grasp (and placement), observe the
         object with the four cameras, and store the demo in the session."""
-        from lndf.demos.record import Demo
+        from lndf.demos.record import build_demo
         from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-        from lndf.sim.scene import fixture_frame
         from lndf.sim.trajectory import simulate_trajectory
 
         with self.lock:
@@ -368,17 +366,11 @@ class Studio:
             cameras = reference_cameras(DEFAULT_FOCUS_WORLD)
             self.scene.reset(self.T_world_obj)
             cloud = self.scene.object_cloud(cameras)
-            choice = self.session.state.object
-            obj = self.scene.obj
-            ref = ({"kind": "procedural", "category": choice.category, "seed": choice.seed, "scale": choice.scale,
-                    "object_id": obj.name} if choice.kind == "procedural" and choice.handle is None
-                   else {"kind": "mesh", "object_id": obj.name, "scale": choice.scale, "mesh_file": choice.mesh_file,
-                         "handle": choice.handle, "category": choice.category or None, "seed": choice.seed})
-            demo = Demo(task=self.task.name, object_ref=ref, pose_kind="upright", T_world_obj_start=self.T_world_obj,
-                        cloud_world=cloud, cameras=cameras, T_world_tcp_grasp=G, T_world_obj_place=P,
-                        T_world_fixture=fixture_frame(self.task.fixture), grasp_check=self.last_grasp.to_dict() if self.last_grasp else {},
-                        place_check=self.last_place.to_dict() if self.last_place else None, trajectory=traj,
-                        info={"source": "studio"})
+            demo = build_demo(self.task.name, self.current_object, pose_kind="upright", T_world_obj_start=self.T_world_obj,
+                              cloud_world=cloud, cameras=cameras, T_world_tcp_grasp=G, T_world_obj_place=P,
+                              trajectory=traj, grasp_check=self.last_grasp.to_dict() if self.last_grasp else {},
+                              place_check=self.last_place.to_dict() if self.last_place else None,
+                              info={"source": "studio"})
             entry = self.session.add_demo(demo)
             self._apply_gripper()
         self._refresh_demo_list()

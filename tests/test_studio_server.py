@@ -25,16 +25,26 @@ def author_valid_demos(studio: Studio, count: int = 1) -> list[tuple[np.ndarray,
     """Set grasps and placements as a user would with the gizmos (the oracle's landmark poses
     stand in for the user's hand), testing and adjusting until ``count`` different demos are
     recorded. Returns their (T_world_tcp, T_world_obj_place)."""
+    studio.new_object(studio.task.demo_category, 1_000_001)
+    return author_demos_on_current_object(studio, count)
+
+
+def author_demos_on_current_object(studio: Studio, count: int = 1, landmarks: dict | None = None
+                                   ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """As ``author_valid_demos``, on the object in the scene; ``landmarks`` (rim height, neck)
+    stand in for where the user's eye puts the gripper on an object without any."""
+    import dataclasses
+
     from lndf.demos.oracle import grasp_candidates, placement_candidates
 
     task = studio.task
-    studio.new_object(task.demo_category, 1_000_001)
+    obj = studio.scene.obj if landmarks is None else dataclasses.replace(studio.scene.obj, landmarks=landmarks)
     found = []
-    for T_obj_tcp in grasp_candidates(studio.scene.obj, task.grasp_kind):
+    for T_obj_tcp in grasp_candidates(obj, task.grasp_kind):
         studio.set_tcp(studio.T_world_obj @ T_obj_tcp)
         if not studio.test_grasp().success:
             continue
-        places = placement_candidates(studio.scene.obj, task.place_kind)[:4] if task.has_place else [None]
+        places = placement_candidates(obj, task.place_kind)[:4] if task.has_place else [None]
         for T_place in places:
             if T_place is not None:
                 studio.set_placement(T_place)
@@ -150,4 +160,71 @@ def test_transfer_preview_moves_gripper_and_placement_to_the_prediction(tmp_path
     assert not np.allclose(studio.T_world_tcp, before), "the gripper moved to the predicted grasp"
     assert out["grasp"].reason and out["place"].reason
     assert np.isfinite(out["grasp_energy"]) and out["seconds"] > 0
+    studio.close()
+
+
+def _assert_same_object_back(studio: Studio, dataset) -> list:
+    """The exported dataset rebuilds the simulated object: bit-identical from its recipe, and
+    (to the OBJ's precision) from the mesh the dataset ships."""
+    from lndf.dataset import load_demos
+
+    demos = load_demos(dataset)
+    simulated = studio.scene.obj.mesh
+    for demo in demos:
+        ref = demo.object
+        assert ref.shipped_mesh is not None and ref == studio.current_object.with_shipped_mesh(ref.shipped_mesh)
+        rebuilt = ref.mesh()
+        rebuilt.apply_scale(ref.scale)
+        assert np.array_equal(rebuilt.vertices, simulated.vertices) and np.array_equal(rebuilt.faces, simulated.faces)
+        shipped = trimesh.load(dataset / ref.shipped_mesh, force="mesh", process=False)
+        assert np.abs(shipped.vertices * ref.scale - simulated.vertices).max() < 1e-6
+    return demos
+
+
+def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(tmp_path):
+    """The corpus's open-bottomed cup, split along UV seams (an upload that used to be refused):
+    closed on import, Test grasp, Test place, Record, Export; ``load_demos`` gives back the same
+    object, and after the upload is gone the dataset's shipped mesh stands in for it."""
+    from lndf.dataset import load_demos
+    from tests.mesh_corpus import open_bottom_cup
+
+    cup, _ = open_bottom_cup(tmp_path)
+    studio = Studio(StudioConfig(session=tmp_path / "session", task="bowl_shelf"))
+    message = studio.upload_mesh(cup.name, cup.read_bytes())
+    assert "up z: round about z" in message and "MeshFix" in message, message
+    top = float(studio.scene.obj.mesh.bounds[1, 2])
+    author_demos_on_current_object(studio, 1, {"rim": {"centre": [0.0, 0.0, top]}})
+    out = studio.export("ds")
+    demos = _assert_same_object_back(studio, out)
+    assert demos[0].object_ref["kind"] == "mesh" and demos[0].trajectory.success
+    (tmp_path / "session" / "uploads" / cup.name).unlink()
+    ref = load_demos(out)[0].object
+    with pytest.raises(LndfError, match="not there any more"):
+        ref.mesh()
+    assert np.abs(ref.mesh(dataset_dir=out).vertices - studio.scene.obj.mesh.vertices).max() < 1e-6
+    studio.close()
+
+
+def test_a_demo_on_an_object_with_a_handle_attached_in_the_page_records_exports_and_loads_back(tmp_path):
+    studio = Studio(StudioConfig(session=tmp_path, task="bowl_shelf"))
+    studio.new_object("bowl", 1_000_002)
+    studio.attach_handle(shape="round", height_frac=0.5, azimuth_deg=0.0)
+    assert studio.current_object.kind == "procedural" and studio.scene.obj.name == "bowl-1000002-h"
+    top = float(studio.scene.obj.mesh.bounds[1, 2])
+    author_demos_on_current_object(studio, 1, {"rim": {"centre": [0.0, 0.0, top]}})
+    (demo,) = _assert_same_object_back(studio, studio.export("ds"))
+    assert demo.object_ref["handle"]["shape"] == "round"
+    studio.close()
+
+
+def test_bad_geometry_and_poses_are_messages_not_internal_errors(tmp_path):
+    studio = Studio(StudioConfig(session=tmp_path, task="bowl_shelf"))
+    sheet = trimesh.creation.box([0.1, 0.1, 0.02])
+    sheet.update_faces(sheet.face_normals[:, 2] > 0.99)
+    studio._report(studio.upload_mesh, "sheet.stl", sheet.export(file_type="stl"))
+    assert studio.status.startswith("**Error:**") and "flat sheet" in studio.status
+    studio._report(studio.set_tcp, np.full((4, 4), np.nan))
+    assert studio.status.startswith("**Error:**") and "T_world_tcp" in studio.status
+    studio._report(studio.set_placement, np.eye(3))
+    assert studio.status.startswith("**Error:**") and "4x4" in studio.status
     studio.close()

@@ -165,12 +165,16 @@ class Generate:
 
     task: Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
     """Task whose demos are transferred."""
-    test_class: Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
-    """Class of the new objects (from its test split)."""
     count: int
     """Successful episodes wanted."""
     out: Path
     """Output dataset folder."""
+    test_class: Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"] | None = None
+    """Class of the new objects (from its test split); give this or --objects."""
+    objects: Path | None = None
+    """A folder of your own meshes (obj/stl/ply/glb/off) to put the demos on instead of a class:
+    each is imported (units, up axis, repair) as 'lndf eval --objects' does, and the dataset
+    ships each mesh it used."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
     method: Literal["lndf", "ndf", "geom", "elndf"] = "lndf"
@@ -193,9 +197,10 @@ class Generate:
     def run(self) -> int:
         from lndf.dataset.generate import GenerateConfig, generate_dataset
 
-        report = generate_dataset(GenerateConfig(self.task, self.test_class, self.count, self.out, self.method,
-                                                 self.pose, self.demos, self.checkpoint, self.workers, self.seed,
-                                                 self.max_attempts, self.repo_id, self.overwrite))
+        report = generate_dataset(GenerateConfig(
+            self.task, self.test_class, self.count, self.out, method=self.method, pose=self.pose, demos=self.demos,
+            checkpoint=self.checkpoint, workers=self.workers, seed=self.seed, max_attempts=self.max_attempts,
+            repo_id=self.repo_id, overwrite=self.overwrite, objects_dir=self.objects))
         print(f"kept {report.kept} of {report.attempts} transferred episodes (yield {report.yield_fraction:.0%}); "
               f"outcomes: {report.reasons}")
         print(f"dataset: {report.path}" if report.path else "no successful episode: nothing written")

@@ -21,7 +21,8 @@ __all__ = ["GenerateConfig", "GenerateReport", "generate_dataset", "attempt_epis
 @dataclass(frozen=True)
 class GenerateConfig:
     task: str
-    test_class: str
+    test_class: str | None
+    """Class of the new objects (its test split); None with ``objects_dir``."""
     count: int
     out: Path
     method: str = "lndf"
@@ -34,6 +35,10 @@ class GenerateConfig:
     """Give up after this many transfers (default: 4 x count)."""
     repo_id: str = "local/lndf_generated"
     overwrite: bool = False
+    objects_dir: Path | None = None
+    """A folder of the user's own meshes (obj/stl/ply/glb/off) instead of ``test_class``: each is
+    imported (units, up axis, repair) as ``lndf eval --objects`` does, and the dataset ships
+    each mesh it used."""
 
 
 @dataclass
@@ -48,16 +53,17 @@ class GenerateReport:
         return self.kept / self.attempts if self.attempts else 0.0
 
 
-def attempt_episode(task_name: str, test_class: str, pose: str, seed: int, index: int, transferer):
-    """One transfer attempt: (Demo, "ok") if the synthesised episode succeeds, else (None, why)."""
-    from lndf.demos.record import Demo
+def attempt_episode(task_name: str, test_class: str | None, pose: str, seed: int, index: int, transferer,
+                    objects_dir: str | None = None):
+    """One transfer attempt: (Demo, "ok") if the synthesised episode succeeds, else (None, why).
+    The object is drawn from ``test_class``'s test split, or from the meshes in ``objects_dir``."""
+    from lndf.demos.record import build_demo
     from lndf.evaluation.trial import TrialSpec, sample_world
-    from lndf.sim.scene import fixture_frame
     from lndf.sim.trajectory import simulate_trajectory
     from lndf.tasks import get_task
 
     task = get_task(task_name)
-    world = sample_world(TrialSpec(task_name, transferer.method, pose, index, seed, test_class))
+    world = sample_world(TrialSpec(task_name, transferer.method, pose, index, seed, test_class, objects_dir))
     try:
         if len(world.cloud_world) < 50:
             return None, "no_cloud"
@@ -71,12 +77,11 @@ def attempt_episode(task_name: str, test_class: str, pose: str, seed: int, index
                                    object_held=world.pose.held, T_world_obj_place=T_place_obj)
         if not traj.success:
             return None, traj.reason
-        demo = Demo(task=task_name, object_ref=world.object_ref, pose_kind=pose,
-                    T_world_obj_start=world.pose.T_world_obj, cloud_world=world.cloud_world, cameras=world.cameras,
-                    T_world_tcp_grasp=T_grasp, T_world_obj_place=T_place_obj, T_world_fixture=fixture_frame(task.fixture),
-                    grasp_check={}, place_check=None, trajectory=traj,
-                    info={"source": "transfer", "method": transferer.method, "grasp_energy": grasp.energy,
-                          "attempt": index, "seed": seed})
+        demo = build_demo(task_name, world.object_ref, pose_kind=pose, T_world_obj_start=world.pose.T_world_obj,
+                          cloud_world=world.cloud_world, cameras=world.cameras, T_world_tcp_grasp=T_grasp,
+                          T_world_obj_place=T_place_obj, trajectory=traj,
+                          info={"source": "transfer", "method": transferer.method, "grasp_energy": grasp.energy,
+                                "attempt": index, "seed": seed})
         return demo, "ok"
     finally:
         world.scene.close()
@@ -92,11 +97,11 @@ def _init(task: str, method: str, demos: str | None, checkpoint: str | None, see
 
 
 def _attempt(args):
-    task, test_class, pose, seed, index = args
+    task, test_class, pose, seed, index, objects_dir = args
     from lndf.errors import LndfError
 
     try:
-        return index, *attempt_episode(task, test_class, pose, seed, index, _WORKER["transferer"])
+        return index, *attempt_episode(task, test_class, pose, seed, index, _WORKER["transferer"], objects_dir)
     except LndfError as exc:
         return index, None, f"error: {exc}"
 
@@ -112,8 +117,9 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True) -> GenerateRepo
 
     if cfg.count < 1:
         raise ParameterError(f"count must be >= 1, got {cfg.count}")
-    EvalConfig(cfg.task, cfg.method, cfg.pose, cfg.count, cfg.out, cfg.test_class, None, cfg.demos,
-               cfg.checkpoint, cfg.workers, cfg.seed).validate()
+    EvalConfig(cfg.task, cfg.method, cfg.pose, cfg.count, cfg.out, test_class=cfg.test_class,
+               objects_dir=cfg.objects_dir, demos=cfg.demos, checkpoint=cfg.checkpoint, workers=cfg.workers,
+               seed=cfg.seed).validate()
     if Path(cfg.out).exists() and not cfg.overwrite:
         raise ParameterError(f"{cfg.out} exists; choose another --out or pass --overwrite")
     max_attempts = cfg.max_attempts or 4 * cfg.count
@@ -123,8 +129,10 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True) -> GenerateRepo
     kept: dict[int, Any] = {}
     reasons: Counter = Counter()
     attempts = 0
-    bar = tqdm(total=cfg.count, desc=f"generate {cfg.task}/{cfg.test_class}", unit="episode", disable=not progress)
-    jobs = ((cfg.task, cfg.test_class, cfg.pose, cfg.seed, i) for i in range(max_attempts))
+    source = cfg.test_class if cfg.objects_dir is None else Path(cfg.objects_dir).name
+    bar = tqdm(total=cfg.count, desc=f"generate {cfg.task}/{source}", unit="episode", disable=not progress)
+    objects_dir = None if cfg.objects_dir is None else str(Path(cfg.objects_dir).resolve())
+    jobs = ((cfg.task, cfg.test_class, cfg.pose, cfg.seed, i, objects_dir) for i in range(max_attempts))
 
     def consume(results) -> None:
         nonlocal attempts

@@ -13,21 +13,18 @@ from lndf.demos.record import Demo
 __all__ = ["object_mesh", "rgb_available", "render_episode", "announce_no_rgb"]
 
 
-def object_mesh(object_ref: dict) -> trimesh.Trimesh:
-    """The object's mesh in its canonical frame, unscaled (the scale is applied by the scene)."""
-    kind = object_ref.get("kind")
-    if kind == "procedural":
-        from lndf.objects.families import make_object
+def object_mesh(object_ref: dict, dataset_dir=None) -> trimesh.Trimesh:
+    """The object's mesh in its canonical frame, unscaled (the scale is applied by the scene):
+    ``ObjectRef.mesh``, which rebuilds exactly the simulated object (a mesh file with its import
+    options, an attached handle); ``dataset_dir``: where to find the shipped copy of a mesh whose
+    source file is gone."""
+    from lndf.errors import LndfError
+    from lndf.objects.ref import ObjectRef
 
-        return make_object(object_ref["category"], int(object_ref["seed"])).mesh
-    path = object_ref.get("mesh_path")
-    if path is not None:
-        mesh = trimesh.load(path, force="mesh")
-        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise DatasetError(f"object mesh {path} is empty or not a triangle mesh")
-        return mesh
-    raise DatasetError(f"object {object_ref.get('object_id')!r} (kind {kind!r}): cannot rebuild its mesh; a "
-                       "non-procedural object_ref needs 'mesh_path'")
+    try:
+        return ObjectRef.from_dict(object_ref).mesh(dataset_dir=dataset_dir)
+    except LndfError as exc:
+        raise DatasetError(f"object {object_ref.get('object_id')!r}: cannot rebuild its mesh: {exc}") from None
 
 
 def rgb_available() -> tuple[bool, str]:

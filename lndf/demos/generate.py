@@ -8,11 +8,12 @@ import numpy as np
 
 from lndf.errors import LndfError, ParameterError
 from lndf.demos.oracle import grasp_candidates, placement_candidates
-from lndf.demos.record import Demo
+from lndf.demos.record import Demo, build_demo
+from lndf.objects.ref import ObjectRef
 from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
 from lndf.sim.checks import GraspResult, PlaceResult, grasp_check, place_check
 from lndf.sim.poses import POSE_KINDS, sample_object_pose, sample_scale
-from lndf.sim.scene import Scene, SceneConfig, SimObject, fixture_frame
+from lndf.sim.scene import Scene, SceneConfig, SimObject
 from lndf.sim.trajectory import simulate_trajectory
 from lndf.tasks import Task, get_task
 
@@ -110,14 +111,12 @@ def oracle_demo(task: Task | str, object_seed: int, rng: np.random.Generator, *,
         cameras = reference_cameras(DEFAULT_FOCUS_WORLD)
         scene.reset(pose.T_world_obj)
         cloud = scene.object_cloud(cameras, backend)
-        demo = Demo(
-            task=task.name,
-            object_ref={"kind": "procedural", "category": category, "seed": int(object_seed), "scale": scale,
-                        "object_id": obj.object_id},
+        demo = build_demo(
+            task.name, ObjectRef.procedural(category, int(object_seed), scale, object_id=obj.object_id),
             pose_kind=pose_kind, T_world_obj_start=pose.T_world_obj, cloud_world=cloud, cameras=cameras,
-            T_world_tcp_grasp=T_world_tcp, T_world_obj_place=T_place, T_world_fixture=fixture_frame(task.fixture),
+            T_world_tcp_grasp=T_world_tcp, T_world_obj_place=T_place, trajectory=traj,
             grasp_check=grasp_res.to_dict(), place_check=None if place_res is None else place_res.to_dict(),
-            trajectory=traj, info={"object_landmarks": sim_obj.landmarks, "object_held": pose.held},
+            info={"object_landmarks": sim_obj.landmarks, "object_held": pose.held},
         )
         return demo, "ok"
     finally:

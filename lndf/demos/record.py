@@ -15,14 +15,14 @@ import numpy as np
 from lndf.sim.cameras import Camera
 from lndf.sim.trajectory import Trajectory
 
-__all__ = ["Demo"]
+__all__ = ["Demo", "build_demo"]
 
 
 @dataclass
 class Demo:
     task: str
     object_ref: dict[str, Any]
-    """How to rebuild the object: {"kind": "procedural", "category", "seed", "scale", "object_id"}."""
+    """How to rebuild the object: ``ObjectRef.to_dict()`` (``demo.object`` reads it back)."""
     pose_kind: str
     """'upright' or 'arbitrary'."""
     T_world_obj_start: np.ndarray
@@ -40,6 +40,13 @@ class Demo:
     info: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def object(self):
+        """The ``ObjectRef`` of ``object_ref``: ``demo.object.mesh()`` rebuilds the simulated object."""
+        from lndf.objects.ref import ObjectRef
+
+        return ObjectRef.from_dict(self.object_ref)
+
+    @property
     def T_obj_tcp_grasp(self) -> np.ndarray:
         from lndf.geometry import invert_T
 
@@ -51,3 +58,28 @@ class Demo:
         from lndf.geometry import invert_T, transform_points
 
         return transform_points(invert_T(self.T_world_obj_start), self.cloud_world)
+
+
+def build_demo(task: str, obj, *, pose_kind: str, T_world_obj_start: np.ndarray, cloud_world: np.ndarray,
+               cameras: list[Camera], T_world_tcp_grasp: np.ndarray, T_world_obj_place: np.ndarray | None,
+               trajectory: Trajectory, grasp_check: dict[str, Any] | None = None,
+               place_check: dict[str, Any] | None = None, info: dict[str, Any] | None = None) -> Demo:
+    """The one way a ``Demo`` is made (oracle demos, the studio, ``dataset generate``).
+
+    ``obj`` is the ``ObjectRef`` of the simulated object; the fixture frame comes from the task.
+    An object that is not a plain procedural one (a mesh file, or a handle attached) also names
+    where a dataset ships its mesh, so the dataset still rebuilds it where the source is gone."""
+    from lndf.dataset.layout import mesh_file
+    from lndf.sim.scene import fixture_frame
+    from lndf.tasks import get_task
+
+    if obj.kind != "procedural" or obj.handle is not None:
+        obj = obj.with_shipped_mesh(mesh_file(obj.object_id))
+    return Demo(task=task, object_ref=obj.to_dict(), pose_kind=pose_kind,
+                T_world_obj_start=np.asarray(T_world_obj_start, dtype=np.float64),
+                cloud_world=np.asarray(cloud_world, dtype=np.float64), cameras=list(cameras),
+                T_world_tcp_grasp=np.asarray(T_world_tcp_grasp, dtype=np.float64),
+                T_world_obj_place=None if T_world_obj_place is None else np.asarray(T_world_obj_place, dtype=np.float64),
+                T_world_fixture=fixture_frame(get_task(task).fixture), grasp_check=dict(grasp_check or {}),
+                place_check=None if place_check is None else dict(place_check), trajectory=trajectory,
+                info=dict(info or {}))

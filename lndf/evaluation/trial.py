@@ -56,24 +56,22 @@ def _trial_rng(spec: TrialSpec) -> tuple[np.random.Generator, np.random.Generato
 
 
 def _sample_object(spec: TrialSpec, rng: np.random.Generator):
+    """(SimObject, ProceduralObject or None, ObjectRef) of the trial's object."""
     from lndf.objects.families import make_object
+    from lndf.objects.ref import ObjectRef
     from lndf.sim.poses import sample_scale
     from lndf.sim.scene import SimObject
 
     scale = sample_scale(rng)
     if spec.objects_dir is not None:
-        from lndf.objects.io import ImportOptions, import_mesh, require_watertight
-
         files = _mesh_files(spec.objects_dir)
         path = files[int(rng.integers(len(files)))]
-        mesh, _ = import_mesh(path, ImportOptions(normalize_extent_sum_m=None))
-        require_watertight(mesh, str(path))
-        mesh.apply_scale(scale)
-        return SimObject.from_mesh(mesh, path.stem), None, {"kind": "mesh", "file": str(path), "scale": scale}
+        ref = ObjectRef.from_file(path.resolve(), scale)
+        return ref.sim_object(), None, ref
     seed = (TEST_SEED_BASE if spec.split == "test" else VAL_SEED_BASE) + int(rng.integers(TEST_POOL))
     obj = make_object(spec.test_class, seed)
     return (SimObject.from_procedural(obj, scale), obj,
-            {"kind": "procedural", "category": spec.test_class, "seed": seed, "scale": scale, "object_id": obj.object_id})
+            ObjectRef.procedural(spec.test_class, seed, scale, object_id=obj.object_id))
 
 
 def _mesh_files(folder: str) -> list[Path]:
@@ -104,7 +102,8 @@ class TrialWorld:
     sim_obj: Any
     procedural: Any
     """The ``ProceduralObject`` (None for a user mesh)."""
-    object_ref: dict[str, Any]
+    object_ref: Any
+    """The object's ``ObjectRef``."""
     pose: Any
     """``PoseSample``: ``T_world_obj`` and whether the object floats (held)."""
     cloud_world: np.ndarray
@@ -142,7 +141,7 @@ def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
     world = sample_world(spec)
     scene, sim_obj, proc, pose, cloud = world.scene, world.sim_obj, world.procedural, world.pose, world.cloud_world
     record: dict[str, Any] = {"trial": spec.trial, "task": spec.task, "method": spec.method, "pose": spec.pose_kind,
-                              "object": world.object_ref, "T_world_obj": pose.T_world_obj.round(6).tolist()}
+                              "object": world.object_ref.to_dict(), "T_world_obj": pose.T_world_obj.round(6).tolist()}
     try:
         record["cloud_points"] = int(len(cloud))
         if len(cloud) < 50:

@@ -222,17 +222,31 @@ def revolved_convex_parts(obj, tol_m: float = 6e-4) -> list[trimesh.Trimesh]:
     for piece in _bands(obj.profile.polygon, tol_m):
         point_sets += _revolve_piece(piece, tol_m)
     if obj.handle is not None:
-        from lndf.objects.handles import tube_mesh
-
-        line = obj.handle.embedded_line
-        ring_count = len(line)
-        tube = tube_mesh(line, obj.handle.tube_radius_m)
-        rings = tube.vertices[:-2].reshape(ring_count, -1, 3)
-        step = 2
-        for i in range(0, ring_count - 1, step):
-            j = min(i + step, ring_count - 1)
-            point_sets.append(rings[i : j + 1].reshape(-1, 3))
+        point_sets += _tube_point_sets(obj.handle)
     hulls = [_hull(p) for p in point_sets]
+    return [h for h in hulls if h.volume > 1e-12]
+
+
+def _tube_point_sets(handle) -> list[np.ndarray]:
+    from lndf.objects.handles import tube_mesh
+
+    line = handle.embedded_line
+    ring_count = len(line)
+    tube = tube_mesh(line, handle.tube_radius_m)
+    rings = tube.vertices[:-2].reshape(ring_count, -1, 3)
+    step = 2
+    out = []
+    for i in range(0, ring_count - 1, step):
+        j = min(i + step, ring_count - 1)
+        out.append(rings[i : j + 1].reshape(-1, 3))
+    return out
+
+
+def handle_hulls(handle) -> list[trimesh.Trimesh]:
+    """Convex hulls covering a ``HandleGeometry``'s tube (consecutive rings), as for the
+    handles of procedural objects: a handle attached to a procedural object keeps the exact
+    decomposition instead of a coacd run on the union (minutes on a loaded machine)."""
+    hulls = [_hull(p) for p in _tube_point_sets(handle)]
     return [h for h in hulls if h.volume > 1e-12]
 
 
