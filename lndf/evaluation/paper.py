@@ -69,8 +69,10 @@ def _cell(ours: float | None, paper: float | None) -> str:
 def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=("geom", "ndf", "lndf")) -> str:
     """Markdown in the paper's Table I layout: one table per pose kind, rows method x metric
     (and the trial count n), columns the 12 task/class pairs; each cell "ours (paper)", "·"
-    where we have no run."""
+    where we have no run. A method run with collision clearance is labelled so."""
     index = {(s["pose"], s["method"], s["task"], s["test_class"]): s for s in summaries}
+    cleared = {s["method"] for s in summaries if s.get("clearance")}
+    label = {m: METHOD_LABELS[m] + (" + clearance" if m in cleared else "") for m in methods}
     out = []
     for pose in poses:
         out.append(f"### {pose.capitalize()} pose\n")
@@ -83,9 +85,9 @@ def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=
                     s = index.get((pose, method, task, cls))
                     ours = None if s is None else s.get(key)
                     cells.append(_cell(ours, PAPER[pose][PAPER_ROW[method]][metric][i]))
-                out.append(f"| {METHOD_LABELS[method]} | {metric} | " + " | ".join(cells) + " |")
+                out.append(f"| {label[method]} | {metric} | " + " | ".join(cells) + " |")
             counts = [index.get((pose, method, task, cls), {}).get("trials") for task, cls, _ in COLUMNS]
-            out.append(f"| {METHOD_LABELS[method]} | n | " + " | ".join("·" if n is None else str(n) for n in counts) + " |")
+            out.append(f"| {label[method]} | n | " + " | ".join("·" if n is None else str(n) for n in counts) + " |")
         out.append("")
     out.append("Cells: our success rate (the paper's in parentheses); n = our trials in the column (the paper's: 200); "
                "· = not run yet, – = no place step.")

@@ -165,7 +165,7 @@ def summarise(cfg: EvalConfig, records: list[dict]) -> dict:
     frac = lambda xs: round(sum(xs) / len(xs), 4) if xs else None  # noqa: E731
     grasp = [bool(r["grasp"]["success"]) for r in records]
     summary: dict[str, Any] = {
-        "task": cfg.task, "method": cfg.method, "pose": cfg.pose, "seed": cfg.seed,
+        "task": cfg.task, "method": cfg.method, "pose": cfg.pose, "seed": cfg.seed, "clearance": cfg.clearance,
         "test_class": cfg.test_class, "objects_dir": None if cfg.objects_dir is None else str(cfg.objects_dir),
         "trials": n, "grasp": frac(grasp), "overall": frac([bool(r.get("overall")) for r in records]),
         "grasp_reasons": dict(Counter(r["grasp"]["reason"] for r in records)),

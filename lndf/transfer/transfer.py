@@ -22,7 +22,8 @@ from lndf.transfer.geom import GeomConfig, GeomResult, prepare, register_to_demo
 from lndf.transfer.optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
 from lndf.transfer.query_points import QuerySet, grasp_query_set, place_query_set
 
-__all__ = ["Method", "METHODS", "FIELD_METHODS", "TASK_ENERGY", "Prediction", "Transferer", "optimizer_config_for"]
+__all__ = ["Method", "METHODS", "FIELD_METHODS", "TASK_ENERGY", "Prediction", "Transferer", "apply_clearance",
+           "optimizer_config_for"]
 
 Method = Literal["lndf", "ndf", "geom", "elndf"]
 METHODS = ("lndf", "ndf", "geom", "elndf")
@@ -85,6 +86,21 @@ class Prediction:
         if self.kind != "grasp":
             raise AttributeError("only grasp predictions have T_world_tcp")
         return self.T_world_query
+
+
+def apply_clearance(pred: Prediction, cloud_world: np.ndarray, fixture: str, T_world_fixture_frame: np.ndarray,
+                    config: ClearanceConfig) -> Prediction:
+    """``pred`` with its pose moved out of collision (``lndf.transfer.clearance``) when
+    ``config`` is enabled; a placement's query frame follows its motion onto the fixture frame
+    ``T_world_fixture_frame``."""
+    if not config.enabled:
+        return pred
+    if pred.kind == "grasp":
+        pred.T_world_query, pred.clearance = clear_grasp(cloud_world, pred.T_world_query, config)
+    else:
+        pred.T_world_motion, pred.clearance = clear_place(cloud_world, pred.T_world_motion, fixture, config)
+        pred.T_world_query = invert_T(pred.T_world_motion) @ T_world_fixture_frame
+    return pred
 
 
 class Transferer:
@@ -162,14 +178,7 @@ class Transferer:
         if kind == "place":
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
-        if self.clearance.enabled:
-            if kind == "grasp":
-                pred.T_world_query, pred.clearance = clear_grasp(cloud_world, pred.T_world_query, self.clearance)
-            else:
-                pred.T_world_motion, pred.clearance = clear_place(cloud_world, pred.T_world_motion, self.fixture,
-                                                                  self.clearance)
-                pred.T_world_query = invert_T(pred.T_world_motion) @ qs.T_world_frame
-        return pred
+        return apply_clearance(pred, cloud_world, self.fixture, qs.T_world_frame, self.clearance)
 
     def _geom_registration(self, cloud_world: np.ndarray, seed: int) -> GeomResult:
         """One registration per demo serves both the grasp and the placement of a cloud: the
