@@ -288,6 +288,10 @@ def test_video_export_renders_rgb_and_depth_from_qpos(demos, tmp_path):
     rendered = render_episode(demos[0], [cam], 64, 48)[cam]["rgb"][-1:]
     assert np.abs(decoded.astype(float) - rendered.astype(float)).mean() < 12
     assert [d.task for d in load_demos(out)] == [demo.task, demos[0].task]
+    # The wrist camera (in no demo's camera list) rides on the TCP: its view changes as the hand moves.
+    wrist = render_episode(demo, ["wrist"], 32, 24)["wrist"]["rgb"]
+    assert wrist.shape == (len(demo.trajectory), 24, 32, 3) and wrist.std() > 5
+    assert np.abs(wrist[0].astype(float) - wrist[-1].astype(float)).mean() > 5
 
 
 def test_no_gl_skips_images_with_a_message(demos, tmp_path, monkeypatch, capsys):

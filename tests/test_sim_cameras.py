@@ -90,3 +90,31 @@ def test_bad_inputs_are_rejected_with_clear_errors():
         object_cloud_standalone(mesh, np.eye(4), backend="vulkan")
     with pytest.raises(ParameterError, match="eye and target"):
         look_at([0, 0, 0], [0, 0, 0])
+
+
+def test_wrist_camera_follows_the_tcp_and_sees_between_the_fingers():
+    """The wrist camera rides on the TCP (same pose in the TCP frame wherever the hand is), looks
+    along the approach, and sees the TCP near the image's vertical centre line with the two
+    fingertips (+-y of the TCP, 4 cm open) left and right of it."""
+    from lndf.sim.cameras import T_TCP_WRIST_CAM, WRIST_CAMERA, wrist_camera
+
+    rng = np.random.default_rng(5)
+    T_world_tcp = make_T(random_rotation(rng), rng.normal(size=3))
+    cam = wrist_camera(T_world_tcp, 64, 48)
+    assert cam.name == WRIST_CAMERA and (cam.width, cam.height) == (64, 48)
+    np.testing.assert_allclose(invert_T(T_world_tcp) @ cam.T_world_cam, T_TCP_WRIST_CAM, atol=1e-12)
+    view_dir_tcp = -T_TCP_WRIST_CAM[:3, 2]
+    assert view_dir_tcp[2] > 0.5  # looks along the approach (+z of the TCP)
+
+    def pixel(p_tcp):
+        p_cv = transform_points(invert_T(cam.T_world_cam_opencv), transform_points(T_world_tcp, p_tcp[None]))[0]
+        assert p_cv[2] > 0, "in front of the camera"
+        u, v, w = cam.K @ p_cv
+        return u / w, v / w
+
+    u_tcp, v_tcp = pixel(np.array([0.0, 0.0, 0.0]))
+    u_left, v_left = pixel(np.array([0.0, 0.02, 0.0]))
+    u_right, v_right = pixel(np.array([0.0, -0.02, 0.0]))
+    assert abs(u_tcp - 32) < 3 and 0 <= v_tcp < 48
+    assert min(u_left, u_right) < u_tcp - 5 and max(u_left, u_right) > u_tcp + 5
+    assert 0 <= min(u_left, u_right) and max(u_left, u_right) < 64

@@ -78,6 +78,9 @@ def render_episode(demo: Demo, camera_names: list[str], width: int, height: int,
             raise DatasetError(f"demo ({demo.task}): qpos has {qpos.shape[1]} entries but the rebuilt scene has "
                                f"{m.nq}; the demo was recorded in another scene layout")
         cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, DepthRenderer.RENDER_CAMERA)
+        # No multisampling: MuJoCo's default 4x MSAA made each software-GL (llvmpipe) frame ~4x
+        # slower to render and read back at 320x240, for slightly smoother edges.
+        m.vis.quality.offsamples = 0
         renderer = mujoco.Renderer(m, height, width)
         option = mujoco.MjvOption()
         option.geomgroup[:] = 0
