@@ -9,6 +9,8 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
+from lndf.demos.shipped import ShipConfig
+
 TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
 
 
@@ -81,7 +83,21 @@ class List:
         return 0
 
 
+@dataclass
+class Ship(ShipConfig):
+    __doc__ = ShipConfig.__doc__
+
+    def run(self) -> int:
+        from lndf.demos.shipped import write_shipped
+
+        for task, r in write_shipped(self).items():
+            print(f"{task}: {r['episodes']} demos, {r['frames']} frames, {r['size_mb']} MB in {r['seconds']} s "
+                  f"-> {r['path']}")
+        return 0
+
+
 DemosCommand = Union[
     Annotated[Oracle, tyro.conf.subcommand("oracle")],
     Annotated[List, tyro.conf.subcommand("list")],
+    Annotated[Ship, tyro.conf.subcommand("ship")],
 ]

@@ -86,12 +86,17 @@ def _default_demo_dir(task: str) -> Path:
 
 
 def load_task_demos(task: str, demos: Path | None = None) -> list:
-    """Demos from a LeRobot dataset; by default the task's 10 oracle demos, generated once
-    (deterministically, seed 0) into the cache as a dataset."""
+    """Demos from a LeRobot dataset; by default the task's 10 oracle demos (seed 0): the dataset
+    shipped in the repository's ``datasets/`` (``lndf demos ship`` regenerates it), or, where
+    there is none (an installed package), generated once into the cache as a dataset."""
     from lndf.dataset import export_demos, load_demos
+    from lndf.demos.shipped import shipped_demo_dir
 
     if demos is not None:
         return load_demos(demos)
+    shipped = shipped_demo_dir(task)
+    if shipped is not None:
+        return load_demos(shipped)
     folder = _default_demo_dir(task)
     if not (folder / "meta" / "info.json").is_file():
         from lndf.demos.generate import generate_oracle_demos
