@@ -132,3 +132,61 @@ def test_author_and_export_in_the_browser(studio, page):
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "studio.png"))
     print(f"page ready in {ready_s:.1f} s; screenshot in {ARTIFACTS / 'studio.png'}")
+
+
+def test_author_on_an_uploaded_mesh_and_on_a_handle_attached_in_the_page(tmp_path):
+    """Upload the corpus's open-bottomed textured cup through the page's file chooser, Record and
+    Export from the page; then attach a handle to a bowl from the page and do the same. The
+    exported dataset gives back both simulated meshes, vertex for vertex."""
+    from playwright.sync_api import sync_playwright
+
+    from lndf.dataset import load_demos
+    from tests.mesh_corpus import open_bottom_cup
+    from tests.test_studio_server import author_demos_on_current_object
+
+    cup, _ = open_bottom_cup(tmp_path)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    app = Studio(StudioConfig(session=tmp_path / "session", task="bowl_shelf"), server)
+    simulated = {}
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                         args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run"])
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.goto(f"http://127.0.0.1:{server.get_port()}")
+            page.get_by_role("button", name="Upload mesh", exact=True).wait_for(timeout=60_000)
+            _wait(lambda: next(iter(server.get_clients().values()), None), what="a connected client")
+            with page.expect_file_chooser() as chooser:
+                _click(page, "Upload mesh")
+            chooser.value.set_files(str(cup))
+            _wait(lambda: "loaded open_bottom_cup" in app.status, timeout_s=180, what="the upload", studio=app)
+            assert "MeshFix" in app.status and "round about z" in app.status, app.status
+
+            for expected_name, attach in (("open_bottom_cup", False), ("bowl-1000002-h", True)):
+                if attach:
+                    app.new_object("bowl", 1_000_002)
+                    _click(page, "Attach handle")
+                    _wait(lambda: f"loaded {expected_name}" in app.status, timeout_s=120, what="the handle", studio=app)
+                top = float(app.scene.obj.mesh.bounds[1, 2])
+                (combo,) = author_demos_on_current_object(app, 1, {"rim": {"centre": [0.0, 0.0, top]}})
+                app.undo()  # recorded server-side to find a valid pose; the browser records it
+                n = len(app.session.state.demos)
+                app.set_tcp(combo[0])
+                app.set_placement(combo[1])
+                app._sync_gizmos()
+                _click(page, "Record")
+                _wait(lambda: len(app.session.state.demos) == n + 1, what="Record", studio=app)
+                simulated[app.current_object.object_id] = app.scene.obj.mesh.copy()
+
+            _click(page, "Export LeRobot dataset")
+            root = app.session.root / "export" / "dataset"
+            _wait(lambda: "exported" in app.status, timeout_s=120, what="the export", studio=app)
+            browser.close()
+    finally:
+        app.close()
+    demos = load_demos(root)
+    assert sorted(d.object.object_id for d in demos) == sorted(simulated)
+    for demo in demos:
+        rebuilt = demo.object.mesh()
+        rebuilt.apply_scale(demo.object.scale)
+        assert np.array_equal(rebuilt.vertices, simulated[demo.object.object_id].vertices)

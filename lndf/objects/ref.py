@@ -177,17 +177,25 @@ class ObjectRef:
             from lndf.objects.families import make_object
 
             return SimObject.from_procedural(make_object(str(self.category), int(self.seed)), float(self.scale))
+        import numpy as np
+
+        from lndf.sim.scene import scale_landmarks
+
         mesh, _, handle, procedural = self._build(base_dir, dataset_dir)
-        hulls = None
+        hulls, landmarks = None, None
         if procedural is not None:
             from lndf.objects.decompose import handle_hulls, revolved_convex_parts
 
             hulls = revolved_convex_parts(procedural) + handle_hulls(handle)
             for h in hulls:
                 h.apply_scale(float(self.scale))
+            # The body's landmarks hold; the handle is the attached one (what the oracle grasps).
+            landmarks = dict(procedural.landmarks, handle=handle.to_json(),
+                             max_radius_m=float(np.max(np.linalg.norm(mesh.vertices[:, :2], axis=1))))
         mesh.apply_scale(float(self.scale))
         sim = SimObject.from_mesh(mesh, self.object_id, hulls)
         sim.category, sim.scale = self.category, float(self.scale)
+        sim.landmarks = scale_landmarks(landmarks, float(self.scale))
         return sim
 
 
