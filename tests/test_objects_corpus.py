@@ -103,3 +103,18 @@ def test_only_non_objects_are_refused_in_one_line(tmp_path, capsys):
     sheet.apply_transform(trimesh.transformations.rotation_matrix(0.3, [1, 1, 0]))  # tilted: still flat
     with pytest.raises(MeshError, match="flat sheet"):
         import_mesh(save_mesh(sheet, tmp_path / "sheet.stl"))
+
+
+def test_separate_closed_parts_stay_one_rigid_object_and_still_take_a_handle(tmp_path):
+    """A bottle whose closed cap floats 1 mm above the neck: nothing to union, nothing to drop."""
+    obj = make_object("bottle", 1_000_007)
+    top = float(obj.mesh.bounds[1, 2])
+    cap = trimesh.creation.cylinder(radius=float(obj.landmarks["neck"]["radius"]) + 0.003, height=0.012, sections=32)
+    cap.apply_translation([0, 0, top + 0.001 + 0.006])
+    path = tmp_path / "bottle_loose_cap.glb"
+    trimesh.Scene({"body": obj.mesh, "cap": cap}).export(path)
+    mesh, report = import_mesh(path)
+    assert mesh.body_count == 2 and any("kept 2 separate closed parts" in r for r in report.repairs), report.repairs
+    with_handle, _ = attach_handle(mesh, HandleSpec(height_frac=0.4))
+    assert with_handle.is_watertight and with_handle.body_count == 2
+    assert with_handle.euler_number == mesh.euler_number - 2

@@ -184,6 +184,9 @@ def test_author_on_an_uploaded_mesh_and_on_a_handle_attached_in_the_page(tmp_pat
             browser.close()
     finally:
         app.close()
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    assert LeRobotDataset("local/lndf-demos", root=root).num_episodes == 2
     demos = load_demos(root)
     assert sorted(d.object.object_id for d in demos) == sorted(simulated)
     for demo in demos:

@@ -394,8 +394,8 @@ def union_with_handle(body: trimesh.Trimesh, handle: HandleGeometry) -> trimesh.
     out.merge_vertices()
     if not out.is_watertight or not out.is_winding_consistent:
         raise GeometryError("the union with the handle is not watertight")
-    if out.body_count != 1:
-        raise GeometryError("the handle did not join the body (the union has several parts)")
+    if out.body_count != body.body_count:
+        raise GeometryError("the handle did not join the body (the union has a part more)")
     if out.euler_number != body.euler_number - 2:
         raise GeometryError(
             f"the handle changed the topology unexpectedly (Euler number {body.euler_number} -> "
@@ -429,11 +429,21 @@ def attach_handle(mesh: trimesh.Trimesh, spec: HandleSpec | None = None) -> tupl
     spec.validate()
     wall = MeshWall(mesh, math.radians(spec.azimuth_deg))
     first_error: ParameterError | None = None
+    union_error: GeometryError | None = None
     for candidate in _candidates(spec, wall):
         try:
             handle = design_handle(wall, candidate)
         except ParameterError as exc:
             first_error = first_error or exc
             continue
-        return union_with_handle(mesh, handle), handle
+        try:
+            return union_with_handle(mesh, handle), handle
+        except GeometryError as exc:
+            # A real mesh's wall can be thinner or rougher where this placement lands (the union
+            # then changes the topology): a nearby placement may join cleanly.
+            union_error = union_error or exc
+            continue
+    if union_error is not None:
+        raise GeometryError(f"no handle placement joins this mesh cleanly: {union_error}; try another "
+                            "--height-frac or --azimuth-deg")
     raise ParameterError(f"no handle with a {MIN_CLEARANCE_M * 100:.0f} cm finger hole fits this mesh: {first_error}")
