@@ -38,6 +38,11 @@ class Box:
         local = np.abs(transform_points(invert_T(self.T_frame_box), points))
         return np.all(local <= np.asarray(self.half_m) + margin_m, axis=-1)
 
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the surface, negative inside."""
+        excess = np.abs(transform_points(invert_T(self.T_frame_box), points)) - np.asarray(self.half_m)
+        return np.linalg.norm(np.maximum(excess, 0), axis=1) + np.minimum(excess.max(axis=1), 0)
+
     def corners(self) -> np.ndarray:
         """The 8 corners (their convex hull is the box)."""
         return transform_points(self.T_frame_box, _SIGNS * np.asarray(self.half_m))
@@ -57,6 +62,13 @@ class Cylinder:
         radial = np.linalg.norm(local[:, :2], axis=1)
         return (radial <= self.radius_m + margin_m) & (np.abs(local[:, 2]) <= self.half_height_m + margin_m)
 
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the surface, negative inside."""
+        local = transform_points(invert_T(self.T_frame_cyl), points)
+        excess = np.column_stack([np.linalg.norm(local[:, :2], axis=1) - self.radius_m,
+                                  np.abs(local[:, 2]) - self.half_height_m])
+        return np.linalg.norm(np.maximum(excess, 0), axis=1) + np.minimum(excess.max(axis=1), 0)
+
     def corners(self) -> np.ndarray:
         """Corners of the box around the cylinder (their convex hull contains it)."""
         half = np.array([self.radius_m, self.radius_m, self.half_height_m])
@@ -73,10 +85,14 @@ class Capsule:
     radius_m: float
 
     def inside(self, points: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        return self.signed_distance(points) <= margin_m
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the surface, negative inside."""
         ab = self.b_m - self.a_m
         t = np.clip(((points - self.a_m) @ ab) / float(ab @ ab), 0.0, 1.0)
         nearest = self.a_m + t[:, None] * ab
-        return np.linalg.norm(points - nearest, axis=1) <= self.radius_m + margin_m
+        return np.linalg.norm(points - nearest, axis=1) - self.radius_m
 
     def corners(self) -> np.ndarray:
         """Corners of the axis-aligned box around the capsule (their convex hull contains it)."""

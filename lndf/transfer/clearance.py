@@ -25,7 +25,7 @@ import numpy as np
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, transform_points
 from lndf.sim.gripper import MAX_OPENING_M
-from lndf.sim.solids import Box, Solid, fixture_solids, gripper_corners_tcp, gripper_solids_tcp
+from lndf.sim.solids import Box, Cylinder, Solid, fixture_solids, gripper_corners_tcp, gripper_solids_tcp
 
 __all__ = ["ClearanceConfig", "Clearance", "clear_grasp", "clear_place"]
 
@@ -111,17 +111,43 @@ def _blocked_by_box(points: np.ndarray, centre: np.ndarray, half: np.ndarray, ax
     return diff.cumsum(0).cumsum(1).cumsum(2)[:size, :size, :size] > 0
 
 
-def _blocked_by_solid(points: np.ndarray, solid: Solid, shifts: np.ndarray, margin_m: float,
-                      batch: int = 2048) -> np.ndarray:
-    """Any solid, point by point: (K,) whether each shift puts a point inside."""
-    out = np.zeros(len(shifts), dtype=bool)
-    if len(points) == 0:
-        return out
+def _blocked_by_upright_cylinder(points: np.ndarray, cyl: Cylinder, grow_m: float, axis: np.ndarray,
+                                 step: float) -> np.ndarray:
+    """As ``_blocked_by_box`` for a cylinder along the frame's z: each point forbids the shifts in
+    a disc (x, y) times an interval (z), summed along z in a difference array."""
+    n, size = len(axis) // 2, len(axis)
+    centre, r, h = cyl.T_frame_cyl[:3, 3], cyl.radius_m + grow_m, cyl.half_height_m + grow_m
+    rel = centre - points  # the shift that brings each point to the axis
+    dx = axis[None, :, None] - rel[:, 0, None, None]
+    dy = axis[None, None, :] - rel[:, 1, None, None]
+    p, i, j = np.nonzero(dx * dx + dy * dy <= r * r)
+    lo = np.maximum(np.ceil((rel[p, 2] - h) / step - 1e-9).astype(np.int64) + n, 0)
+    hi = np.minimum(np.floor((rel[p, 2] + h) / step + 1e-9).astype(np.int64) + n, size - 1)
+    keep = lo <= hi
+    diff = np.zeros((size, size, size + 1), dtype=np.int64)
+    np.add.at(diff, (i[keep], j[keep], lo[keep]), 1)
+    np.add.at(diff, (i[keep], j[keep], hi[keep] + 1), -1)
+    return diff.cumsum(2)[:, :, :size] > 0
+
+
+def _upright(solid: Solid) -> bool:
+    return isinstance(solid, Cylinder) and np.allclose(np.abs(solid.T_frame_cyl[:3, 2]), [0, 0, 1], atol=1e-9)
+
+
+def _first_clear(points: np.ndarray, solids: list[Solid], shifts: np.ndarray, margin_m: float,
+                 batch: int = 256) -> int | None:
+    """Index of the first of ``shifts`` (tried in order) that puts no point inside any of
+    ``solids``, point by point; None if none does."""
     for i in range(0, len(shifts), batch):
         part = shifts[i:i + batch]
-        moved = (points[None, :, :] + part[:, None, :]).reshape(-1, 3)
-        out[i:i + batch] = solid.inside(moved, margin_m).reshape(len(part), len(points)).any(axis=1)
-    return out
+        hit = np.zeros(len(part), dtype=bool)
+        for solid, pts in zip(solids, points):
+            if len(pts):
+                moved = (pts[None, :, :] + part[:, None, :]).reshape(-1, 3)
+                hit |= solid.inside(moved, margin_m).reshape(len(part), len(pts)).any(axis=1)
+        if not hit.all():
+            return i + int(np.argmin(hit))
+    return None
 
 
 def _near(points: np.ndarray, corners: np.ndarray, reach_m: float) -> np.ndarray:
@@ -144,30 +170,45 @@ def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margi
     point inside a solid (grown by the margin) and that ``allowed`` (shifts (K, 3) -> (K,) bool)
     accepts; no shift if none does."""
     reach = cfg.max_shift_m + margin_m
-    near = {id(s): _near(points, s.corners(), reach) for s in solids}
-    before = sum(int(s.inside(near[id(s)], margin_m).sum()) for s in solids)
+    near, before, stuck = {}, 0, False
+    for solid in solids:
+        pts = _near(points, solid.corners(), reach)
+        sd = solid.signed_distance(pts)
+        before += int(solid.inside(pts, margin_m).sum())
+        # A distance changes by at most the shift: a point deeper than the longest shift stays
+        # inside whatever the shift, and one farther than it (plus the margin, grown at a
+        # box's corner by sqrt 3) can never enter.
+        stuck |= bool(len(sd)) and float(sd.min()) + cfg.max_shift_m <= margin_m
+        near[id(solid)] = pts[sd - cfg.max_shift_m <= margin_m * np.sqrt(3)]
     zero = np.zeros((1, 3))
     if before == 0 and (allowed is None or bool(allowed(zero)[0])):
         return Clearance(np.zeros(3), 0, 0, True)
+    if stuck:
+        return Clearance(np.zeros(3), before, before, False)
     axis = _lattice_axis(cfg)
     shifts = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
     norms = np.linalg.norm(shifts, axis=1)
     free = norms <= cfg.max_shift_m + 1e-12
     if allowed is not None:
         free &= allowed(shifts)
+    others = []
     for solid in solids:
-        pts = near[id(solid)]
         aligned = _aligned_half(solid)
         if aligned is not None:
-            free &= ~_blocked_by_box(pts, aligned[0], aligned[1] + margin_m, axis, cfg.step_m).reshape(-1)
+            free &= ~_blocked_by_box(near[id(solid)], aligned[0], aligned[1] + margin_m, axis, cfg.step_m).reshape(-1)
+        elif _upright(solid):
+            free &= ~_blocked_by_upright_cylinder(near[id(solid)], solid, margin_m, axis, cfg.step_m).reshape(-1)
         else:
-            candidates = np.flatnonzero(free)
-            hit = _blocked_by_solid(_thinned(pts, cfg.step_m / 2), solid, shifts[candidates], margin_m)
-            free[candidates[hit]] = False
-    if not free.any():
-        return Clearance(np.zeros(3), before, before, False)
+            others.append(solid)
     options = np.flatnonzero(free)
-    best = options[np.lexsort((shifts[options, 2], shifts[options, 1], shifts[options, 0], norms[options]))[0]]
+    options = options[np.lexsort((shifts[options, 2], shifts[options, 1], shifts[options, 0], norms[options]))]
+    if others and len(options):
+        # Other solids (the rack's tilted peg) point by point, shortest shifts first, until one is clear.
+        first = _first_clear([_thinned(near[id(s)], cfg.step_m) for s in others], others, shifts[options], margin_m)
+        options = options[first:first + 1] if first is not None else options[:0]
+    if not len(options):
+        return Clearance(np.zeros(3), before, before, False)
+    best = options[0]
     return Clearance(shifts[best].copy(), before, 0, True)
 
 
