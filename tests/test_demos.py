@@ -55,7 +55,7 @@ def test_cli_writes_verified_demos_as_a_lerobot_dataset(tmp_path, capsys):
 
     out = tmp_path / "demos"
     assert main(["demos", "oracle", "--task", "handle_grasp", "--count", "2", "--seed", "3", "--out", str(out),
-                 "--backend", "ray"]) == 0
+                 "--backend", "ray", "--image-size", "32", "24"]) == 0  # video of every camera, tiny to stay fast
     demos = load_demos(out)
     assert len(demos) == 2 and all(d.task == "handle_grasp" and d.trajectory.success for d in demos)
     again = generate_oracle_demos("handle_grasp", 2, 3, backend="ray", progress=False)
