@@ -57,3 +57,26 @@ def test_eval_loads_the_shipped_demos_without_generating(tmp_path, monkeypatch):
     assert not (tmp_path / "cache").exists(), "nothing generated: the shipped dataset was read"
     shipped = load_demos(SHIPPED_DIR / "bottle_shelf")
     assert [d.trajectory.qpos.tobytes() for d in demos] == [d.trajectory.qpos.tobytes() for d in shipped]
+
+
+@pytest.mark.parametrize("task", TASK_NAMES)
+def test_shipped_quaternions_never_jump_sign(task):
+    """In the frame table as committed: no TCP, commanded or object quaternion flips to its
+    antipode between consecutive frames of an episode, and state and action share a sign."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(sorted((SHIPPED_DIR / task / "data").rglob("*.parquet")),
+                          columns=["episode_index", "frame_index", "observation.state", "action",
+                                   "observation.environment_state"])
+    ep = table.column("episode_index").to_numpy()
+    frame = table.column("frame_index").to_numpy()
+    cols = {k: np.stack(table.column(k).to_numpy(zero_copy_only=False))[:, 3:7]
+            for k in ("observation.state", "action", "observation.environment_state")}
+    for e in np.unique(ep):
+        rows = np.flatnonzero(ep == e)
+        rows = rows[np.argsort(frame[rows])]
+        for name, q in cols.items():
+            steps = np.einsum("ij,ij->i", q[rows][1:], q[rows][:-1])
+            assert steps.min() > 0.5, f"{task} episode {e}: {name} quaternion jumps sign"
+        assert np.einsum("ij,ij->i", cols["observation.state"][rows], cols["action"][rows]).min() > 0.5
