@@ -279,13 +279,19 @@ def _close_component(part: trimesh.Trimesh, done: list[str]) -> trimesh.Trimesh 
     open_edges = _open_edges(part)
 
     def meshfix(full: bool) -> trimesh.Trimesh | None:
-        fixer = pymeshfix.MeshFix(np.asarray(part.vertices, dtype=np.float64), np.asarray(part.faces, dtype=np.int32))
-        if full:  # also removes self-intersections; seconds on a noisy scan, so only when needed
-            fixer.repair(joincomp=False, remove_smallest_components=True)
-        else:
-            fixer.fill_holes()
-        out = trimesh.Trimesh(np.asarray(fixer.points, dtype=np.float64), np.asarray(fixer.faces, dtype=np.int64),
-                              process=False)
+        try:
+            fixer = pymeshfix.MeshFix(np.asarray(part.vertices, dtype=np.float64),
+                                      np.asarray(part.faces, dtype=np.int32))
+            if full:  # also removes self-intersections; seconds on a noisy scan, so only when needed
+                fixer.repair(joincomp=False, remove_smallest_components=True)
+            else:
+                fixer.fill_holes()
+            points, faces = np.asarray(fixer.points, dtype=np.float64), np.asarray(fixer.faces, dtype=np.int64)
+        except Exception:  # MeshFix gives up on some inputs with its own error types: not closable
+            return None
+        if faces.ndim != 2 or len(faces) == 0:
+            return None
+        out = trimesh.Trimesh(points, faces, process=False)
         if len(out.faces) < 4 or not out.is_watertight or not out.is_winding_consistent or out.area < 0.5 * part.area:
             return None
         return out
@@ -393,9 +399,12 @@ def repair_mesh(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, list[str], floa
     if len(fixed) > 1 and cavities:
         mesh = trimesh.util.concatenate(fixed)
     elif len(fixed) > 1:
-        merged = trimesh.boolean.union(fixed, engine="manifold")
-        merged.merge_vertices()
-        if merged.is_watertight and merged.volume > 0:
+        try:
+            merged = trimesh.boolean.union(fixed, engine="manifold")
+            merged.merge_vertices()
+        except Exception:  # manifold3d refuses what it does not take as a manifold: keep the parts
+            merged = trimesh.Trimesh()
+        if len(merged.faces) and merged.is_watertight and merged.volume > 0:
             if merged.body_count < len(fixed):
                 done.append(f"merged {len(fixed)} overlapping parts into one solid" if merged.body_count == 1 else
                             f"merged {len(fixed)} parts into {merged.body_count} solids")
@@ -404,6 +413,7 @@ def repair_mesh(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, list[str], floa
             mesh = merged
         else:
             mesh = trimesh.util.concatenate(fixed)
+            done.append(f"kept {len(fixed)} closed parts as one rigid object (their union did not come out closed)")
     else:
         mesh = fixed[0]
     if not mesh.is_watertight:
