@@ -181,12 +181,17 @@ def _assert_same_object_back(studio: Studio, dataset) -> list:
     return demos
 
 
-def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(tmp_path):
+def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(tmp_path, monkeypatch):
     """The corpus's open-bottomed cup, split along UV seams (an upload that used to be refused):
     closed on import, Test grasp, Test place, Record, Export; ``load_demos`` gives back the same
-    object, and after the upload is gone the dataset's shipped mesh stands in for it."""
+    object, and after the upload is gone the dataset's shipped mesh stands in for it; the demo
+    transfers to a new bowl (Geom, fewer RANSAC iterations)."""
+    import lndf.transfer.transfer as transfer_module
     from lndf.dataset import load_demos
+    from lndf.transfer.geom import GeomConfig
     from tests.mesh_corpus import open_bottom_cup
+
+    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
 
     cup, _ = open_bottom_cup(tmp_path)
     studio = Studio(StudioConfig(session=tmp_path / "session", task="bowl_shelf"))
@@ -202,6 +207,9 @@ def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(
     with pytest.raises(LndfError, match="not there any more"):
         ref.mesh()
     assert np.abs(ref.mesh(dataset_dir=out).vertices - studio.scene.obj.mesh.vertices).max() < 1e-6
+    preview = studio.transfer_preview("bowl", 1_000_050, method="geom")
+    assert studio.scene.obj.name == "bowl-1000050" and np.isfinite(preview["grasp_energy"])
+    assert preview["grasp"].reason and preview["place"].reason
     studio.close()
 
 
