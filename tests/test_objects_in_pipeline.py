@@ -62,6 +62,7 @@ def test_eval_on_a_folder_of_meshes_runs_every_trial(tmp_path, bottle_demos, use
     assert len(records) == 3
     assert not [r for r in records if "error" in r], [r.get("error") for r in records]
     assert {r["object"]["kind"] for r in records} == {"mesh"}
+    assert all("round about" in r["object_import"] for r in records), "how each mesh was read is in its record"
 
 
 def test_generate_on_a_folder_of_meshes_ships_and_rebuilds_each_mesh(tmp_path, bottle_demos, user_bottles, cheap_geom):

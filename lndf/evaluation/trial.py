@@ -142,6 +142,9 @@ def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
     scene, sim_obj, proc, pose, cloud = world.scene, world.sim_obj, world.procedural, world.pose, world.cloud_world
     record: dict[str, Any] = {"trial": spec.trial, "task": spec.task, "method": spec.method, "pose": spec.pose_kind,
                               "object": world.object_ref.to_dict(), "T_world_obj": pose.T_world_obj.round(6).tolist()}
+    if world.object_ref.kind == "mesh":
+        # Units, the up axis and why, the repairs: what to check first when a user mesh fails.
+        record["object_import"] = world.object_ref.mesh_and_repair()[1].summary()
     try:
         record["cloud_points"] = int(len(cloud))
         if len(cloud) < 50:
