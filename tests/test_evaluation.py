@@ -193,11 +193,14 @@ def test_geom_grasp_and_placement_overlay_the_chosen_demo(bottle_demos):
     from scipy.spatial import cKDTree
 
     from lndf.geometry import invert_T, make_T, random_rotation, transform_points
+    from lndf.transfer.clearance import ClearanceConfig
     from lndf.transfer.geom import GeomConfig
     from lndf.transfer.transfer import Transferer
 
     demos = runner.load_task_demos("bottle_shelf", bottle_demos)
-    transferer = Transferer("bottle_shelf", demos, "geom", geom_config=GeomConfig(ransac_max_iterations=50_000))
+    # The registration's own poses (clearance off): the moved cloud may put them under the table.
+    transferer = Transferer("bottle_shelf", demos, "geom", geom_config=GeomConfig(ransac_max_iterations=50_000),
+                            clearance=ClearanceConfig(enabled=False))
     T = make_T(random_rotation(np.random.default_rng(3)), [0.05, -0.03, 0.02])
     cloud = transform_points(T, demos[1].cloud_world)
     grasp, place = transferer.grasp(cloud, seed=0), transferer.place(cloud, seed=1)

@@ -27,6 +27,9 @@ class Transfer:
     """Picture of the observed cloud, the predicted gripper and the placed object."""
     seed: int = 0
     """Optimiser seed."""
+    clearance: bool = True
+    """Move the predicted grasp and placement the shortest distance out of collision with the
+    observed cloud, the table and the fixture (False: use them as the method predicts them)."""
 
     def run(self) -> int:
         import numpy as np
@@ -39,6 +42,7 @@ class Transfer:
         from lndf.sim.checks import grasp_check, place_check
         from lndf.sim.scene import Scene, SceneConfig, SimObject
         from lndf.tasks import get_task
+        from lndf.transfer.clearance import ClearanceConfig
         from lndf.transfer.transfer import Transferer
 
         torch.set_num_threads(WORKER_TORCH_THREADS)  # as an evaluation worker: the same bits on any CPU
@@ -50,7 +54,8 @@ class Transfer:
             from lndf.model import load_model
 
             model = load_model(self.checkpoint, kind=self.method)
-        transferer = Transferer(self.task, load_task_demos(self.task, self.demos), self.method, model, seed=self.seed)
+        transferer = Transferer(self.task, load_task_demos(self.task, self.demos), self.method, model, seed=self.seed,
+                                clearance=ClearanceConfig(enabled=self.clearance))
         scene = Scene(SimObject.from_mesh(mesh, self.mesh.stem), SceneConfig(fixture=task.fixture))
         T_world_obj = np.eye(4)
         scene.reset(T_world_obj)
@@ -61,6 +66,8 @@ class Transfer:
                   "cpu_code_path": _cpu.code_path(WORKER_TORCH_THREADS),
                   "grasp": {"T_world_tcp": grasp.T_world_tcp.round(4).tolist(), "energy": grasp.energy,
                             "seconds": round(grasp.seconds, 2), "success": g.success, "reason": g.reason}}
+        if grasp.clearance is not None:
+            result["grasp"]["clearance"] = grasp.clearance.to_dict()
         T_place = None
         if task.has_place:
             place = transferer.place(cloud)
@@ -68,6 +75,8 @@ class Transfer:
             p = place_check(scene, T_place)
             result["place"] = {"T_world_obj": T_place.round(4).tolist(), "energy": place.energy,
                                "seconds": round(place.seconds, 2), "success": p.success, "reason": p.reason}
+            if place.clearance is not None:
+                result["place"]["clearance"] = place.clearance.to_dict()
         scene.close()
         _picture(self.out, cloud, grasp.T_world_tcp, mesh, T_place, transferer)
         print(json.dumps(result, indent=1))
