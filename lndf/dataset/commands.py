@@ -193,6 +193,9 @@ class Generate:
     """Dataset id recorded in the dataset."""
     overwrite: bool = False
     """Replace an existing output folder."""
+    clearance: bool = True
+    """Move each transferred pose out of collision with the observed cloud and the fixture
+    before it is tried in physics (False: as the method predicts it)."""
 
     def run(self) -> int:
         from lndf.dataset.generate import GenerateConfig, generate_dataset
@@ -200,7 +203,7 @@ class Generate:
         report = generate_dataset(GenerateConfig(
             self.task, self.test_class, self.count, self.out, method=self.method, pose=self.pose, demos=self.demos,
             checkpoint=self.checkpoint, workers=self.workers, seed=self.seed, max_attempts=self.max_attempts,
-            repo_id=self.repo_id, overwrite=self.overwrite, objects_dir=self.objects))
+            repo_id=self.repo_id, overwrite=self.overwrite, objects_dir=self.objects, clearance=self.clearance))
         print(f"kept {report.kept} of {report.attempts} transferred episodes (yield {report.yield_fraction:.0%}); "
               f"outcomes: {report.reasons}")
         print(f"dataset: {report.path}" if report.path else "no successful episode: nothing written")

@@ -39,6 +39,9 @@ class GenerateConfig:
     """A folder of the user's own meshes (obj/stl/ply/glb/off) instead of ``test_class``: each is
     imported (units, up axis, repair) as ``lndf eval --objects`` does, and the dataset ships
     each mesh it used."""
+    clearance: bool = True
+    """Move each transferred pose out of collision with the observed cloud and the fixture
+    before it is tried (``lndf.transfer.clearance``): more of the attempts succeed."""
 
 
 @dataclass
@@ -90,10 +93,10 @@ def attempt_episode(task_name: str, test_class: str | None, pose: str, seed: int
 _WORKER: dict[str, Any] = {}
 
 
-def _init(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int) -> None:
+def _init(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int, clearance: bool) -> None:
     from lndf.evaluation.runner import make_transferer
 
-    _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed)
+    _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed, clearance)
 
 
 def _attempt(args):
@@ -125,7 +128,7 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True) -> GenerateRepo
     max_attempts = cfg.max_attempts or 4 * cfg.count
     load_task_demos(cfg.task, cfg.demos)  # generate default demos once, before the workers start
     init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
-            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed)
+            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance)
     kept: dict[int, Any] = {}
     reasons: Counter = Counter()
     attempts = 0
