@@ -2,7 +2,8 @@
 
     python scripts/bench_dataset.py [--episodes 100] [--repeats 3] [--video-episodes 10]
 
-Demos are verified oracle demos of the four tasks (``--distinct`` of them, ~0.5 s each),
+Video exports: one scene camera, then the default (the four scene cameras and the wrist
+camera). Demos are verified oracle demos of the four tasks (``--distinct`` of them, ~0.5 s each),
 cycled to ``--episodes`` episodes (each copy gets its own episode id). Prints medians of
 ``--repeats`` runs; figures go to docs/dataset.md.
 """
@@ -104,6 +105,18 @@ def main() -> None:
               f"{vframes} frames -> {vframes / med:.0f} frames/s; runs {[round(x, 2) for x in t]}")
         size = sum(p.stat().st_size for p in (work / "video").rglob("*.mp4")) / 1e6
         print(f"video size: {size:.2f} MB for {vframes} frames")
+
+        def export_all_cameras():
+            shutil.rmtree(work / "video_all", ignore_errors=True)
+            export_demos(vdemos, work / "video_all", repo_id="bench/video_all", cameras="all",
+                         image_size=tuple(args.image_size), video_codec="h264", progress=False)
+
+        t = timed(export_all_cameras, args.repeats)
+        med = statistics.median(t)
+        print(f"export with video (the default: 4 scene cameras + wrist, {w}x{h}, h264): median {med:.2f} s for "
+              f"{vframes} frames -> {vframes / med:.1f} frames/s; runs {[round(x, 2) for x in t]}")
+        size = sum(p.stat().st_size for p in (work / "video_all").rglob("*.mp4")) / 1e6
+        print(f"video size (5 cameras): {size:.2f} MB for {vframes} frames")
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
