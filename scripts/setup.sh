@@ -15,10 +15,16 @@ cd "$(dirname "$0")/.."
 #                    without them every dataset open logs a torchcodec traceback and lerobot-info
 #                    fails. The package name carries the FFmpeg soname: the first this release has.
 APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libusb-1.0-0 chromium)
-if ! ldconfig -p 2>/dev/null | grep -q 'libavdevice\.so\.'; then
+ffmpeg_package() {
   for pkg in libavdevice61 libavdevice60 libavdevice59 libavdevice58; do
-    if apt-cache show "$pkg" >/dev/null 2>&1; then APT_PACKAGES+=("$pkg"); break; fi
+    if [ -n "$(apt-cache show "$pkg" 2>/dev/null | grep '^Package:' || true)" ]; then echo "$pkg"; return 0; fi
   done
+  return 1
+}
+if ! ldconfig -p 2>/dev/null | grep -q 'libavdevice\.so\.'; then
+  # (a fresh image may have no package lists yet: update them once, as root, to find the name)
+  pkg=$(ffmpeg_package) || { [ "$(id -u)" = 0 ] && apt-get update -qq && pkg=$(ffmpeg_package); } || pkg=""
+  if [ -n "$pkg" ]; then APT_PACKAGES+=("$pkg"); else echo "setup: no FFmpeg library package (libavdevice*) found: lerobot will decode video with PyAV" >&2; fi
 fi
 missing=()
 for pkg in "${APT_PACKAGES[@]}"; do
