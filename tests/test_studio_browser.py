@@ -153,6 +153,7 @@ def test_author_on_an_uploaded_mesh_and_on_a_handle_attached_in_the_page(tmp_pat
             browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True,
                                          args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run"])
             page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.set_default_timeout(120_000)  # software WebGL on a loaded 2-core machine is slow to settle
             page.goto(f"http://127.0.0.1:{server.get_port()}")
             page.get_by_role("button", name="Upload mesh", exact=True).wait_for(timeout=60_000)
             _wait(lambda: next(iter(server.get_clients().values()), None), what="a connected client")
