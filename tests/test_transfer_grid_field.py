@@ -70,3 +70,33 @@ def test_grid_field_approximates_the_field_it_samples():
     err = (field(pts) - model.query(None, pts).descriptors).abs().max()
     assert field(pts).shape == (2, 500, 4)
     assert err < 2e-3
+
+
+def test_a_banded_grid_evaluates_near_the_cloud_and_copies_the_nearest_vertex_elsewhere():
+    class Latent:
+        centre_m = torch.zeros(1, 3)
+
+    class Counting(_LinearField):
+        queried = 0
+
+        def query(self, latent, points):
+            Counting.queried += points.shape[1]
+            return super().query(latent, points)
+
+    R, lo, hi = 21, np.full(3, -0.1), np.full(3, 0.1)
+    cloud = np.random.default_rng(0).normal(scale=0.01, size=(200, 3))
+    full = GridField(_LinearField(), Latent(), lo, hi, R)
+    banded = GridField(Counting(), Latent(), lo, hi, R, band_m=0.03, cloud_world=cloud)
+    axis = np.linspace(-0.1, 0.1, R)
+    zz, yy, xx = np.meshgrid(axis, axis, axis, indexing="ij")
+    vertices = np.stack([xx, yy, zz], -1).reshape(-1, 3)
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(cloud).query(vertices)[0] <= 0.03
+    assert 0 < Counting.queried == near.sum() < R ** 3 / 4
+    assert torch.equal(banded.values[torch.from_numpy(near)], full.values[torch.from_numpy(near)])
+    inner = np.flatnonzero(near)
+    for v in np.flatnonzero(~near)[::97]:
+        gap = np.linalg.norm(vertices[inner] - vertices[v], axis=1)
+        nearest = inner[np.isclose(gap, gap.min())]  # ties: any of them will do
+        assert (full.values[torch.from_numpy(nearest)] == banded.values[v]).all(dim=1).any()

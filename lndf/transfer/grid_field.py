@@ -86,9 +86,15 @@ def trilinear(values: torch.Tensor, g: torch.Tensor, resolution: int, unit: bool
 class GridField:
     """Unit descriptors of one encoded cloud, sampled on ``resolution``^3 vertices spanning the box
     [lo, hi] (metres, world frame) and interpolated in between; ``field(points)`` takes (..., 3)
-    world points and returns (..., D) unit descriptors."""
+    world points and returns (..., D) unit descriptors.
 
-    def __init__(self, model, latent, lo: np.ndarray, hi: np.ndarray, resolution: int, chunk: int = 65536):
+    With ``band_m`` and ``cloud_world``, the network is evaluated only at vertices within
+    ``band_m`` of the cloud, and every other vertex takes the value of the nearest evaluated one:
+    for a local field (E-L-NDF) far vertices carry little, and a band of a few centimetres around
+    a mug is a sixth of its grid."""
+
+    def __init__(self, model, latent, lo: np.ndarray, hi: np.ndarray, resolution: int, chunk: int = 65536,
+                 band_m: float | None = None, cloud_world: np.ndarray | None = None):
         device = latent.centre_m.device
         self.resolution = int(resolution)
         self.lo = torch.as_tensor(np.asarray(lo), dtype=torch.float32, device=device)
@@ -96,9 +102,29 @@ class GridField:
         axes = [torch.linspace(float(lo[k]), float(hi[k]), self.resolution, device=device) for k in range(3)]
         zz, yy, xx = torch.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
         grid = torch.stack([xx, yy, zz], -1).view(1, -1, 3)
+        inside = None
+        if band_m is not None and cloud_world is not None:
+            from scipy.spatial import cKDTree
+
+            distance, _ = cKDTree(np.asarray(cloud_world)).query(grid[0].cpu().numpy().astype(np.float64),
+                                                                   distance_upper_bound=band_m)
+            inside = np.isfinite(distance)
+            if inside.all() or not inside.any():
+                inside = None
+            else:
+                grid = grid[:, torch.from_numpy(np.flatnonzero(inside)).to(device)]
         with torch.no_grad():
             chunks = [model.query(latent, part).descriptors[0] for part in torch.split(grid, chunk, dim=1)]
-        self.values = torch.cat(chunks, dim=0).contiguous()  # (R^3, D), z-major, x fastest
+        values = torch.cat(chunks, dim=0)
+        if inside is not None:
+            from scipy.ndimage import distance_transform_edt
+
+            R = self.resolution
+            _, nearest = distance_transform_edt(~inside.reshape(R, R, R), return_indices=True)
+            flat = np.ravel_multi_index(tuple(nearest), (R, R, R)).reshape(-1)  # nearest evaluated vertex
+            rank = np.cumsum(inside) - 1  # its row among the evaluated ones
+            values = values[torch.from_numpy(rank[flat]).to(device)]
+        self.values = values.contiguous()  # (R^3, D), z-major, x fastest
         self.scale = (self.resolution - 1) / (self.hi - self.lo)
 
     def __call__(self, points: torch.Tensor) -> torch.Tensor:

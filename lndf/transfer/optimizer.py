@@ -64,6 +64,9 @@ class PoseOptimizerConfig:
     """Grid vertices per side for the cached field."""
     cache_margin_m: float = 0.06
     """How far the cached grid extends beyond the cloud and the reach of the query set."""
+    cache_band_m: float = 0.0
+    """With the cached field: evaluate the network only at grid vertices within this distance of
+    the cloud, the others copy the nearest such vertex (0: every vertex)."""
     refine_top_k: int = 3
     """With the cached field: candidates refined on the true network."""
     refine_iterations: int = 40
@@ -95,6 +98,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
         if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0:
             raise ParameterError("coarse_candidates and loop_points must be >= 0 and coarse_points >= 1")
+        if self.cache_band_m < 0:
+            raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
         if not 8 <= self.cache_resolution <= 160:
             raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
         return self
@@ -307,7 +312,8 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         reach = float(np.linalg.norm(query_points - c_q, axis=1).max())
         lo = cloud.min(axis=0) - reach - cfg.cache_margin_m
         hi = cloud.max(axis=0) + reach + cfg.cache_margin_m
-        field_fn = GridField(model, latent, lo, hi, cfg.cache_resolution)
+        field_fn = GridField(model, latent, lo, hi, cfg.cache_resolution, band_m=cfg.cache_band_m or None,
+                             cloud_world=cloud)
     if n_starts > cfg.n_init:
         R0, p0 = _coarse_starts(field_fn, q_centred, target_t, cfg.energy, R0, p0, cfg.n_init, cfg.coarse_points, rng)
     w0 = torch.zeros((cfg.n_init, 3), **f32)
