@@ -342,6 +342,16 @@ def test_foreign_lerobot_dataset_is_not_lndf(tmp_path):
         load_demos(root)
 
 
+def test_bad_camera_names_are_refused_before_writing(demos, tmp_path):
+    with pytest.raises(DatasetError, match=r"no camera nosuchcam: the demos have cam_yaw020.*wrist \(or 'all'\)"):
+        export_demos(demos[:1], tmp_path / "a", cameras=["nosuchcam"], progress=False)
+    with pytest.raises(DatasetError, match="give it alone"):
+        export_demos(demos[:1], tmp_path / "b", cameras=["all", "wrist"], progress=False)
+    with pytest.raises(DatasetError, match="twice"):
+        export_demos(demos[:1], tmp_path / "c", cameras=["wrist", "wrist"], progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_mismatched_demos_write_nothing(demos, tmp_path):
     import dataclasses
 

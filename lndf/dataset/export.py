@@ -107,8 +107,8 @@ IDENTITY_QUAT_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
 
 def camera_names(demos: Sequence[Demo], cameras: Sequence[str] | str) -> list[str]:
     """Camera names to render: ``"all"`` (or ``["all"]``) is the first demo's scene cameras plus
-    the wrist camera on the gripper (``lndf.sim.cameras.WRIST_CAMERA``); other names are kept
-    as given (``render_episode`` checks them)."""
+    the wrist camera on the gripper (``lndf.sim.cameras.WRIST_CAMERA``); other names must be
+    among those."""
     from lndf.sim.cameras import WRIST_CAMERA
 
     names = [cameras] if isinstance(cameras, str) else list(cameras)
@@ -119,6 +119,10 @@ def camera_names(demos: Sequence[Demo], cameras: Sequence[str] | str) -> list[st
         names += [] if WRIST_CAMERA in names else [WRIST_CAMERA]
     if len(set(names)) != len(names):
         raise DatasetError(f"cameras {names} name a camera twice")
+    known = [c.name for c in demos[0].cameras] + [WRIST_CAMERA] if demos else []
+    unknown = [n for n in names if n not in known]
+    if unknown and demos:
+        raise DatasetError(f"no camera {', '.join(unknown)}: the demos have {', '.join(known)} (or 'all')")
     return names
 
 
