@@ -224,7 +224,7 @@ def test_val_split_draws_the_held_out_train_seeds(tmp_path):
     for split, base in (("test", TEST_SEED_BASE), ("val", VAL_SEED_BASE)):
         spec = TrialSpec("bottle_shelf", "lndf", "upright", 4, 0, "bottle", None, split)
         _, _, ref = _sample_object(spec, _trial_rng(spec)[0])
-        assert base <= ref["seed"] < base + TEST_POOL
+        assert base <= ref.seed < base + TEST_POOL
     with pytest.raises(ParameterError, match="split"):
         EvalConfig("bottle_shelf", "lndf", "upright", 2, tmp_path, "bottle", split="train").validate()
 

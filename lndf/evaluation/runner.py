@@ -323,7 +323,9 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec], bool]:
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
-    skip = ("out", "workers", "trials") + (("split",) if cfg.split == "test" else ())  # older folders lack it
+    # Older folders lack these; at their old behaviour they are left out.
+    skip = ("out", "workers", "trials") + (("split",) if cfg.split == "test" else ())
+    skip += () if cfg.clearance else ("clearance",)
     cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in skip}
     cfg_json["method_settings"] = _method_settings(cfg)
     path = _cpu.code_path(WORKER_TORCH_THREADS)
