@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,32 +11,6 @@ import lndf.evaluation.runner as runner
 from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import COLUMNS, render_table
 from lndf.evaluation.runner import EvalConfig, evaluate, read_records
-
-
-@pytest.fixture(scope="module")
-def bottle_demos(tmp_path_factory):
-    from lndf.dataset import export_demos
-    from lndf.demos.generate import generate_oracle_demos
-
-    folder = tmp_path_factory.mktemp("bottle_demos") / "dataset"
-    export_demos(generate_oracle_demos("bottle_shelf", 3, 0, progress=False), folder, repo_id="local/bottles",
-                 progress=False)
-    return folder
-
-
-@pytest.fixture()
-def cheap_geom(monkeypatch):
-    """The Geom baseline with fewer RANSAC iterations, so a trial takes seconds."""
-    from lndf.transfer.clearance import ClearanceConfig
-    from lndf.transfer.geom import GeomConfig
-    from lndf.transfer.transfer import Transferer
-
-    def cheap(task, method, demos, checkpoint, seed, clearance=False):
-        return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
-                          geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed),
-                          clearance=ClearanceConfig(enabled=clearance))
-
-    monkeypatch.setattr(runner, "make_transferer", cheap)
 
 
 def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom, monkeypatch):

@@ -14,17 +14,6 @@ from tests.mesh_corpus import Z_TO_Y_UP, two_part_bottle
 
 
 @pytest.fixture(scope="module")
-def bottle_demos(tmp_path_factory):
-    from lndf.dataset import export_demos
-    from lndf.demos.generate import generate_oracle_demos
-
-    folder = tmp_path_factory.mktemp("bottle_demos") / "dataset"
-    export_demos(generate_oracle_demos("bottle_shelf", 2, 0, progress=False), folder, repo_id="local/bottles",
-                 progress=False)
-    return folder
-
-
-@pytest.fixture(scope="module")
 def user_bottles(tmp_path_factory) -> Path:
     """A two-part bottle with an open cap (glb) and a bottle exported in centimetres, Y-up (obj)."""
     from lndf.objects.families import make_object
@@ -36,19 +25,6 @@ def user_bottles(tmp_path_factory) -> Path:
     bottle.apply_scale(100.0)
     bottle.export(folder / "bottle_cm_yup.obj")
     return folder
-
-
-@pytest.fixture()
-def cheap_geom(monkeypatch):
-    """The Geom baseline with fewer RANSAC iterations, so a trial takes seconds."""
-    from lndf.transfer.geom import GeomConfig
-    from lndf.transfer.transfer import Transferer
-
-    def cheap(task, method, demos, checkpoint, seed, *args, **kwargs):
-        return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
-                          geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed))
-
-    monkeypatch.setattr(runner, "make_transferer", cheap)
 
 
 def test_eval_on_a_folder_of_meshes_runs_every_trial(tmp_path, bottle_demos, user_bottles, cheap_geom):
