@@ -11,6 +11,7 @@ thread pool and MuJoCo's ``MjData`` is not thread-safe.
 from __future__ import annotations
 
 import logging
+import re
 import threading
 import time
 from dataclasses import asdict, dataclass
@@ -35,6 +36,10 @@ CAMERA_PRESETS = {
     "front": ((0.0, -0.75, 0.45), (0.0, 0.0, 0.08)),
     "top": ((0.0, -0.05, 1.0), (0.0, 0.0, 0.0)),
 }
+
+
+_DATASET_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+"""A dataset folder name under the session's ``export/``."""
 
 
 @dataclass(frozen=True)
@@ -390,14 +395,23 @@ class Studio:
         with self.lock:
             self._play(demo.trajectory.qpos, duration_s=8.0)
 
+    def _export_folder(self, name: str) -> Path:
+        """``export/<name>`` for a plain folder name: anything else (empty, ``.``, ``..``, a path,
+        odd characters) could make Export overwrite the session, its demos or all exports."""
+        name = str(name).strip()
+        if not _DATASET_NAME.fullmatch(name):
+            raise SessionError(f"dataset folder {name[:40]!r}: use a plain name of letters, digits, '-', '_' or '.' "
+                               "(at most 64 characters, no '/'), e.g. 'mug_demos'")
+        return self.session.resolve(Path("export") / name)
+
     def export(self, name: str = "dataset", repo_id: str = "local/lndf-demos") -> Path:
         """Write the session's demos as a LeRobot dataset into ``export/<name>``."""
         from lndf.dataset import export_demos
 
+        out = self._export_folder(name)
         demos = self.session.load_demos()
         if not demos:
             raise SessionError("no demos to export yet: record some first")
-        out = self.session.resolve(Path("export") / name)
         out.parent.mkdir(exist_ok=True)
         cameras = "all" if self.config.export_video else ()
         return Path(export_demos(demos, out, repo_id=repo_id, cameras=cameras, overwrite=True))
@@ -435,7 +449,7 @@ class Studio:
         never shown or logged."""
         from lndf.dataset import push_dataset
 
-        folder = self.session.resolve(Path("export") / name)
+        folder = self._export_folder(name)
         if not (folder / "meta" / "info.json").is_file():
             raise SessionError(f"no exported dataset {name!r} yet: press Export first")
         return push_dataset(folder, repo_id, private=private)

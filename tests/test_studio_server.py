@@ -236,3 +236,19 @@ def test_bad_geometry_and_poses_are_messages_not_internal_errors(tmp_path):
     studio._report(studio.set_placement, np.eye(3))
     assert studio.status.startswith("**Error:**") and "4x4" in studio.status
     studio.close()
+
+
+def test_export_refuses_folder_names_that_would_overwrite_the_session(tmp_path):
+    """'..' once replaced the whole session with the dataset; '' or '.' overwrote all exports;
+    '../demos' corrupted the demo store. Every such name is refused before anything is written."""
+    studio = Studio(StudioConfig(session=tmp_path / "s", task="bottle_shelf", export_video=False))
+    author_valid_demos(studio, 1)
+    before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "s").rglob("*"))
+    for name in ("..", "", ".", "../demos", "a/b", "/tmp/x", "x" * 300, "-rf", "name with spaces"):
+        with pytest.raises(SessionError, match="dataset folder"):
+            studio.export(name)
+        with pytest.raises(SessionError, match="dataset folder"):
+            studio.push("me/demos", name)
+    assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "s").rglob("*")) == before
+    assert (studio.export("mug_demos.v2") / "meta" / "info.json").is_file()
+    studio.close()
