@@ -353,15 +353,27 @@ class Studio:
         return result
 
     def record(self):
-        """Synthesise the full trajectory from the current grasp (and placement), observe the
-        object with the four cameras, and store the demo in the session."""
+        """Check the current grasp (and placement) in physics, as Test grasp / Test place do
+        (a check already run at these poses is reused), synthesise the full trajectory, observe
+        the object with the four cameras, and store the demo in the session. A failed check or
+        trajectory records nothing: a dataset of invalid demos poisons transfer and every policy
+        trained on it."""
         from lndf.demos.record import build_demo
         from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+        from lndf.sim.checks import grasp_check, place_check
         from lndf.sim.trajectory import simulate_trajectory
 
         with self.lock:
             G = self.T_world_tcp
             P = self.T_world_obj_place if self.task.has_place else None
+            self.last_grasp = self.last_grasp or grasp_check(self.scene, self.T_world_obj, G)
+            if P is not None:
+                self.last_place = self.last_place or place_check(self.scene, P)
+            checks = (("grasp", self.last_grasp),) + ((("place", self.last_place),) if P is not None else ())
+            failed = [f"{what} check: {res.reason}" for what, res in checks if not res.success]
+            if failed:
+                self._apply_gripper()
+                raise ParameterError(f"not recorded: the {'; the '.join(failed)}; adjust the pose until Test passes")
             tcp_place = None if P is None else P @ invert_T(self.T_world_obj) @ G
             traj = simulate_trajectory(self.scene, self.T_world_obj, G, tcp_place, T_world_obj_place=P)
             if not traj.success:

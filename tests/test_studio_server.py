@@ -252,3 +252,27 @@ def test_export_refuses_folder_names_that_would_overwrite_the_session(tmp_path):
     assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "s").rglob("*")) == before
     assert (studio.export("mug_demos.v2") / "meta" / "info.json").is_file()
     studio.close()
+
+
+def test_record_refuses_poses_whose_checks_fail_even_untested(tmp_path):
+    """Record once stored a grasp whose check said gripper_in_table, a placement in penetration,
+    and demos with no Test run at all. It now runs the checks itself and refuses failures."""
+    studio = Studio(StudioConfig(session=tmp_path / "s", task="bottle_shelf", export_video=False))
+    (T_tcp, T_place), = author_valid_demos(studio, 1)
+    into_table = make_T(np.diag([1.0, -1.0, -1.0]), [0.25, 0.0, 0.004])  # top-down, pads in the table, untested
+    studio.set_tcp(into_table)
+    with pytest.raises(LndfError, match="not recorded: the grasp check"):
+        studio.record()
+    studio.set_tcp(T_tcp)
+    sunk = T_place.copy()
+    sunk[2, 3] -= 0.03  # 3 cm into the shelf plate, untested
+    studio.set_placement(sunk)
+    with pytest.raises(LndfError, match="place check: start_in_penetration"):
+        studio.record()
+    assert len(studio.session.state.demos) == 1
+    beside = T_place.copy()
+    beside[0, 3] += 0.002  # 2 mm along the plate, untested: Record runs the checks, and they pass
+    studio.set_placement(beside)
+    studio.record()
+    assert len(studio.session.state.demos) == 2
+    studio.close()
