@@ -28,6 +28,10 @@ MAX_UPLOAD_BYTES = 50 * 1024 * 1024
 """Largest mesh upload accepted (50 MB)."""
 
 
+MAX_UPLOAD_STEM = 100
+"""Characters of an uploaded file's name kept before its extension."""
+
+
 class SessionError(LndfError):
     """A request the session refuses (a path outside it, an oversized or wrong-type upload)."""
 
@@ -137,11 +141,14 @@ class Session:
         from lndf.objects.io import read_mesh_file
 
         if len(content) > MAX_UPLOAD_BYTES:
-            raise SessionError(f"{name}: {len(content) / 1e6:.1f} MB is over the {MAX_UPLOAD_BYTES // 2**20} MB upload limit")
+            raise SessionError(f"{name[:60]}: {len(content) / 1e6:.1f} MB is over the "
+                               f"{MAX_UPLOAD_BYTES // 2**20} MB upload limit")
         safe = re.sub(r"[^A-Za-z0-9._-]", "_", Path(name).name).lstrip(".") or "upload"
         suffix = Path(safe).suffix.lower()
+        # File systems take names of at most 255 bytes: a long upload name is shortened.
+        safe = Path(safe).stem[:MAX_UPLOAD_STEM] + Path(safe).suffix
         if suffix not in READ_FORMATS:
-            raise SessionError(f"{name}: not a mesh file; upload one of {', '.join(READ_FORMATS)}")
+            raise SessionError(f"{name[:60]}: not a mesh file; upload one of {', '.join(READ_FORMATS)}")
         folder = self.resolve("uploads")
         folder.mkdir(exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".upload.", suffix=suffix)
@@ -151,9 +158,13 @@ class Session:
             read_mesh_file(tmp)
         except LndfError as exc:
             os.remove(tmp)
-            raise SessionError(f"{name}: {str(exc).split(': ', 1)[-1]}") from None
+            raise SessionError(f"{name[:60]}: {str(exc).split(': ', 1)[-1]}") from None
         target = folder / safe
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:
+            os.remove(tmp)
+            raise SessionError(f"{name[:60]}: could not be stored as {target.name} ({exc.strerror})") from None
         return target
 
     # -- demos --------------------------------------------------------------------------------

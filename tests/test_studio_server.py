@@ -128,6 +128,11 @@ def test_paths_are_confined_and_uploads_checked(tmp_path):
     assert "loaded" in message
     assert (tmp_path / "s" / "uploads" / "my_can.stl").is_file()
     assert not list((tmp_path / "s" / "uploads").glob(".upload*")), "no temp files left"
+    long_name = "scan_" + "x" * 295 + ".stl"  # over the file system's 255-byte limit
+    assert "loaded" in studio.upload_mesh(long_name, can.export(file_type="stl"))
+    (stored,) = [p for p in (tmp_path / "s" / "uploads").iterdir() if p.name.startswith("scan_")]
+    assert stored.name == long_name[:100] + ".stl"
+    assert not list((tmp_path / "s" / "uploads").glob(".upload*")), "no temp files left"
     with pytest.raises(LndfError):
         studio.new_object("teapot", 3)
     studio.close()
