@@ -667,12 +667,30 @@ class Studio:
             self.server.stop()
 
 
+def _require_free_port(host: str, port: int) -> None:
+    """A studio on a port another studio holds would be silently moved to the next one, while
+    the old tab kept showing the other studio: refuse instead."""
+    import socket
+
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind((host, port))
+        except OSError:
+            raise ParameterError(f"port {port} on {host} is in use (another studio?); stop it or pass --port N") from None
+
+
 def serve(config: StudioConfig) -> Studio:
     """Start the studio server and return it (the server runs in background threads)."""
     if config.host not in ("127.0.0.1", "localhost", "::1"):
         log.warning("binding to %s: anyone who can reach this machine can use the studio", config.host)
         print(f"warning: the studio is reachable from the network on {config.host}:{config.port}")
+    if config.task not in TASK_NAMES:  # before a server starts and prints its banner
+        raise ParameterError(f"unknown task {config.task!r}; choose one of {', '.join(TASK_NAMES)}")
+    _require_free_port(config.host, config.port)
     server = viser.ViserServer(host=config.host, port=config.port, verbose=False)
+    if config.port and server.get_port() != config.port:  # viser moves to the next free port by itself
+        server.stop()
+        _require_free_port(config.host, config.port)
     studio = Studio(config, server)
     print(f"studio for task {studio.task.name} at http://{config.host}:{server.get_port()}  (session: {studio.session.root})")
     return studio

@@ -281,3 +281,19 @@ def test_record_refuses_poses_whose_checks_fail_even_untested(tmp_path):
     studio.record()
     assert len(studio.session.state.demos) == 2
     studio.close()
+
+
+def test_a_port_in_use_is_refused_not_silently_moved(tmp_path):
+    import socket
+
+    from studio.app import serve
+
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        port = holder.getsockname()[1]
+        with pytest.raises(LndfError, match=f"port {port} .* in use"):
+            serve(StudioConfig(port=port, session=tmp_path / "s", task="mug_rack"))
+    with pytest.raises(LndfError, match="unknown task"):
+        serve(StudioConfig(port=port, session=tmp_path / "s", task="teapot"))
+    assert not (tmp_path / "s").exists(), "nothing is written for a refused start"
