@@ -19,6 +19,8 @@ __all__ = [
     "quat_wxyz_from_matrix",
     "matrix_from_quat_wxyz",
     "quats_wxyz_sign_continuous",
+    "rot6d_from_matrix",
+    "matrix_from_rot6d",
     "rotation_about_axis",
     "rotation_angle_deg",
 ]
@@ -129,6 +131,32 @@ def matrix_from_quat_wxyz(q: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) -> rotation matrix."""
     w, x, y, z = q
     return Rotation.from_quat([x, y, z, w]).as_matrix()
+
+
+def rot6d_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) -> their first two columns, (..., 6) ordered r11 r21 r31 r12 r22 r32:
+    the continuous 6-D representation of Zhou et al. (CVPR 2019), which has no antipodal
+    ambiguity for a policy to regress."""
+    R = np.asarray(R, dtype=np.float64)
+    return np.concatenate([R[..., :, 0], R[..., :, 1]], axis=-1)
+
+
+def matrix_from_rot6d(six: np.ndarray) -> np.ndarray:
+    """(..., 6) -> rotations (..., 3, 3) by Gram-Schmidt on the two 3-vectors (any scale; the
+    first gives the direction of the first column)."""
+    from lndf.errors import ParameterError
+
+    six = np.asarray(six, dtype=np.float64)
+    if six.shape[-1:] != (6,):
+        raise ParameterError(f"a 6-D rotation needs 6 numbers in its last axis, got shape {six.shape}")
+    a, b = six[..., :3], six[..., 3:]
+    a_norm = np.linalg.norm(a, axis=-1, keepdims=True)
+    b_perp = b - np.sum(a * b, axis=-1, keepdims=True) * a / np.maximum(a_norm, 1e-300) ** 2
+    b_norm = np.linalg.norm(b_perp, axis=-1, keepdims=True)
+    if np.any(a_norm < 1e-9) or np.any(b_norm < 1e-9 * np.maximum(1.0, np.linalg.norm(b, axis=-1, keepdims=True))):
+        raise ParameterError("a 6-D rotation's two vectors must be non-zero and not parallel")
+    x, y = a / a_norm, b_perp / b_norm
+    return np.stack([x, y, np.cross(x, y)], axis=-1)
 
 
 def rotation_about_axis(axis: np.ndarray, angle_rad: float) -> np.ndarray:
