@@ -153,6 +153,44 @@ def test_policy_features_quaternions_never_jump_sign(demos, dataset):
     assert info["features"]["observation.environment_state"]["names"] == layout.ENV_STATE_NAMES
 
 
+def test_rot6d_policy_features_are_the_exact_rotations(demos, tmp_path):
+    """``rotation="rot6d"``: the policy features hold each rotation matrix's first two columns,
+    named as such, lerobot loads them, the lndf record still round-trips, and an append keeps
+    the representation."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lndf.dataset import append_demos
+    from lndf.geometry import matrix_from_quat_wxyz, matrix_from_rot6d
+
+    out = export_demos(demos[:2], tmp_path / "six", repo_id=REPO, rotation="rot6d", progress=False)
+    info = json.loads((out / "meta" / "info.json").read_text())
+    names = layout.policy_names("rot6d")
+    for key, size in (("observation.state", 10), ("observation.environment_state", 9), ("action", 10)):
+        assert info["features"][key]["shape"] == [size] and info["features"][key]["names"] == names[key]
+    ds = LeRobotDataset(REPO, root=out)
+    for e, c in _episodes(ds):
+        d = demos[e]
+        T_tcp = c["lndf.T_world_tcp"].reshape(-1, 4, 4)
+        np.testing.assert_allclose(matrix_from_rot6d(c["observation.state"][:, 3:9].astype(np.float64)),
+                                   T_tcp[:, :3, :3], atol=1e-6)
+        np.testing.assert_allclose(matrix_from_rot6d(c["observation.environment_state"][:, 3:9].astype(np.float64)),
+                                   c["lndf.T_world_obj"].reshape(-1, 4, 4)[:, :3, :3], atol=1e-6)
+        R_act = np.stack([matrix_from_quat_wxyz(q) for q in d.trajectory.action[:, 3:7]])
+        np.testing.assert_allclose(matrix_from_rot6d(c["action"][:, 3:9].astype(np.float64)), R_act, atol=1e-6)
+        np.testing.assert_allclose(c["action"][:, 9], d.trajectory.action[:, 7], atol=1e-6)
+        # Continuous: neighbouring frames never jump (a quaternion with w >= 0 does here).
+        assert np.abs(np.diff(c["observation.state"][:, 3:9], axis=0)).max() < 0.5
+    assert "first two columns" in (out / "README.md").read_text()
+    for a, b in zip(demos[:2], load_demos(out)):
+        assert_demos_equal(a, b)
+    append_demos(out, demos[2:3], progress=False)
+    assert json.loads((out / "meta" / "info.json").read_text())["features"]["action"]["names"] == names["action"]
+    assert len(load_demos(out)) == 3
+    with pytest.raises(DatasetError, match="rotation 'euler'"):
+        export_demos(demos[:1], tmp_path / "bad", repo_id=REPO, rotation="euler", progress=False)
+    assert not (tmp_path / "bad").exists()
+
+
 def test_sign_continuous_quaternions_unit():
     from lndf.geometry import quats_wxyz_sign_continuous
 

@@ -3,7 +3,8 @@
 Public API::
 
     export_demos(demos, out_dir, *, repo_id, fps=None, cameras=(), image_size=(320, 240),
-                 video_codec="h264", license="apache-2.0", overwrite=False, progress=True) -> Path
+                 video_codec="h264", depth=False, rotation="quat", license="apache-2.0",
+                 overwrite=False, progress=True) -> Path
     append_demos(dataset_dir, demos, *, progress=True) -> Path
     load_demos(dataset_dir, episodes=None) -> list[Demo]
     dataset_info(dataset_dir) -> dict

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from collections import Counter
 
-from lndf.dataset.layout import ACTION_NAMES, ENV_STATE_NAMES, STATE_NAMES
+from lndf.dataset.layout import policy_names
 
 __all__ = ["card_description", "readme"]
 
@@ -16,6 +16,14 @@ def card_description(summary: dict) -> str:
     tasks = ", ".join(sorted(set(summary["tasks"])))
     cams = ", ".join(summary["cameras"]) or "none (the MuJoCo state is stored; re-render any camera)"
     ok = sum(bool(s) for s in summary["success"])
+    names = policy_names(summary.get("rotation", "quat"))
+    if summary.get("rotation", "quat") == "rot6d":
+        rotations = ("Orientations are the rotation matrix's first two columns (the continuous 6-D "
+                     "representation of Zhou et al., CVPR 2019).")
+        unit = "metres, world frame"
+    else:
+        rotations = "Every quaternion is sign-continuous along its episode, and the action's on the state's sign."
+        unit = "metres, world frame, quaternion w x y z"
     lines = [
         f"Teleoperation-free pick-and-place demonstrations made with lndf-studio in "
         f"MuJoCo: {summary['episodes']} episodes, {summary['frames']} frames at {summary['fps']} fps, task(s) "
@@ -26,10 +34,10 @@ def card_description(summary: dict) -> str:
         "place, release, retreat) and simulated with physics; the recorded frames are what happened in "
         f"simulation. {ok} of {summary['episodes']} episodes succeeded in simulation (see `lndf/episodes.parquet`).",
         "",
-        f"- `observation.state` (float32): {', '.join(STATE_NAMES)} (metres, world frame, quaternion w x y z).",
-        f"- `observation.environment_state` (float32): {', '.join(ENV_STATE_NAMES)} (the object's pose).",
-        f"- `action` (float32): {', '.join(ACTION_NAMES)}. Every quaternion is sign-continuous along its "
-        "episode, and the action's on the state's sign.",
+        f"- `observation.state` (float32): {', '.join(names['observation.state'])} ({unit}).",
+        f"- `observation.environment_state` (float32): {', '.join(names['observation.environment_state'])} "
+        "(the object's pose).",
+        f"- `action` (float32): {', '.join(names['action'])}. {rotations}",
         "- `next.done` (bool): the episode's last frame; `next.success` (bool): the last frame of an episode "
         "that succeeded in simulation.",
         "- `task`: the instruction in words (e.g. \"grasp a mug by its rim and hang it by the handle on the rack "

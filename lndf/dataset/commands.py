@@ -32,6 +32,9 @@ class Export:
     """Video codec (a software encoder; never 'auto', which picks a GPU encoder)."""
     depth: bool = False
     """Also store metric depth video observation.depth.<name> for the rendered cameras."""
+    rotation: Literal["quat", "rot6d"] = "quat"
+    """Orientations in observation.state, observation.environment_state and action: sign-continuous
+    quaternions (w x y z) or the continuous 6-D representation (the rotation matrix's first two columns)."""
     overwrite: bool = False
     """Replace an existing output folder (only after the new dataset is complete)."""
     append: bool = False
@@ -48,7 +51,8 @@ class Export:
             return 0
         cameras = list(self.cameras) if self.video else []
         out = export_demos(demos, self.out, repo_id=self.repo_id, cameras=cameras, image_size=self.image_size,
-                           video_codec=self.video_codec, depth=self.depth, overwrite=self.overwrite)
+                           video_codec=self.video_codec, depth=self.depth, rotation=self.rotation,
+                           overwrite=self.overwrite)
         print(f"wrote {len(demos)} episodes ({frames} frames) to {out}")
         return 0
 
@@ -182,7 +186,7 @@ class Generate:
     pose: Literal["upright", "arbitrary"] = "upright"
     """Initial pose of the new objects."""
     workers: int = 2
-    """Worker processes."""
+    """Worker processes (the local backend)."""
     seed: int = 0
     """Seed for objects, poses and the optimiser."""
     max_attempts: int | None = None
@@ -196,14 +200,24 @@ class Generate:
     clearance: bool = True
     """Move each transferred pose out of collision with the observed cloud and the fixture
     before it is tried in physics (False: as the method predicts it)."""
+    backend: Literal["local", "ray"] = "local"
+    """Where attempts run: local worker processes, or Ray tasks (one an attempt; the extra
+    lndf-studio[cluster]; docs/cluster.md). The dataset is written here either way."""
+    address: str | None = None
+    """With --backend ray: the cluster, auto (the one `ray start` runs on this machine),
+    HOST:PORT or ray://HOST:PORT; default: start a local Ray with this machine's CPUs."""
 
     def run(self) -> int:
         from lndf.dataset.generate import GenerateConfig, generate_dataset
+        from lndf.evaluation.runner import open_backend
 
-        report = generate_dataset(GenerateConfig(
+        cfg = GenerateConfig(
             self.task, self.test_class, self.count, self.out, method=self.method, pose=self.pose, demos=self.demos,
             checkpoint=self.checkpoint, workers=self.workers, seed=self.seed, max_attempts=self.max_attempts,
-            repo_id=self.repo_id, overwrite=self.overwrite, objects_dir=self.objects, clearance=self.clearance))
+            repo_id=self.repo_id, overwrite=self.overwrite, objects_dir=self.objects, clearance=self.clearance)
+        cfg.validate()  # before a cluster starts
+        with open_backend(self.backend, self.address) as backend:
+            report = generate_dataset(cfg, backend=backend)
         print(f"kept {report.kept} of {report.attempts} transferred episodes (yield {report.yield_fraction:.0%}); "
               f"outcomes: {report.reasons}")
         print(f"dataset: {report.path}" if report.path else "no successful episode: nothing written")

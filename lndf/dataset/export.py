@@ -126,27 +126,40 @@ def camera_names(demos: Sequence[Demo], cameras: Sequence[str] | str) -> list[st
     return names
 
 
-def _frame_columns(demo: Demo, uid: int) -> dict[str, np.ndarray]:
+def _frame_columns(demo: Demo, uid: int, rotation: str = "quat") -> dict[str, np.ndarray]:
     """The frame table of one episode. Quaternions in ``observation.state``, ``action`` and
     ``observation.environment_state`` are sign-continuous (q and -q are one rotation; a
     policy regressing them must never see the target jump to the antipode): along the
-    episode, and the action's beside the state's of the same frame."""
-    from lndf.geometry import quat_wxyz_from_matrix, quats_wxyz_sign_continuous
+    episode, and the action's beside the state's of the same frame. With ``rotation="rot6d"``
+    those features carry each rotation matrix's first two columns instead."""
+    from lndf.geometry import (
+        matrix_from_quat_wxyz,
+        quat_wxyz_from_matrix,
+        quats_wxyz_sign_continuous,
+        rot6d_from_matrix,
+    )
 
     t = demo.trajectory
     n = len(t)
     T_tcp = np.asarray(t.T_world_tcp, dtype=np.float64)
     T_obj = np.asarray(t.T_world_obj, dtype=np.float64)
-    quats = quats_wxyz_sign_continuous(np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_tcp]),
-                                       first_near=TOP_DOWN_TCP_QUAT_WXYZ)
     opening = np.asarray(t.gripper_opening_m, dtype=np.float64)
-    state = np.column_stack([T_tcp[:, :3, 3], quats, opening]).astype(np.float32)
     action = np.asarray(t.action, dtype=np.float64)
-    policy_action = action.copy()
-    policy_action[:, 3:7] = quats_wxyz_sign_continuous(action[:, 3:7], align_to=quats)
-    obj_quats = quats_wxyz_sign_continuous(np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_obj]),
-                                           first_near=IDENTITY_QUAT_WXYZ)
-    env_state = np.column_stack([T_obj[:, :3, 3], obj_quats]).astype(np.float32)
+    if rotation == "rot6d":
+        target_R = np.stack([matrix_from_quat_wxyz(q / np.linalg.norm(q)) for q in action[:, 3:7]])
+        state = np.column_stack([T_tcp[:, :3, 3], rot6d_from_matrix(T_tcp[:, :3, :3]), opening])
+        policy_action = np.column_stack([action[:, :3], rot6d_from_matrix(target_R), action[:, 7]])
+        env_state = np.column_stack([T_obj[:, :3, 3], rot6d_from_matrix(T_obj[:, :3, :3])])
+    else:
+        quats = quats_wxyz_sign_continuous(np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_tcp]),
+                                           first_near=TOP_DOWN_TCP_QUAT_WXYZ)
+        state = np.column_stack([T_tcp[:, :3, 3], quats, opening])
+        policy_action = action.copy()
+        policy_action[:, 3:7] = quats_wxyz_sign_continuous(action[:, 3:7], align_to=quats)
+        obj_quats = quats_wxyz_sign_continuous(np.stack([quat_wxyz_from_matrix(T[:3, :3]) for T in T_obj]),
+                                               first_near=IDENTITY_QUAT_WXYZ)
+        env_state = np.column_stack([T_obj[:, :3, 3], obj_quats])
+    state, env_state = state.astype(np.float32), env_state.astype(np.float32)
     phase_index = np.array([PHASES.index(p) for p in t.phase], dtype=np.int64)
     done = np.zeros((n, 1), dtype=bool)
     done[-1] = True
@@ -299,7 +312,8 @@ def move_into_place(tmp: Path, out: Path, overwrite: bool) -> None:
 
 
 def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, known_uids: set[int],
-                    cameras: list[str], width: int, height: int, depth: bool, progress: bool) -> list[dict]:
+                    cameras: list[str], width: int, height: int, depth: bool, progress: bool,
+                    rotation: str = "quat") -> list[dict]:
     """Frames of ``demos`` into the open lerobot writer ``ds``, meshes into ``root``; the side rows."""
     from tqdm import tqdm
 
@@ -313,7 +327,7 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
         if uid in uids:
             raise DatasetError(f"demo {i} duplicates an episode already in the dataset (same object, poses and states)")
         uids.add(uid)
-        columns = _frame_columns(demo, uid)
+        columns = _frame_columns(demo, uid, rotation)
         # A dataset written before a feature existed keeps its schema when appended to.
         columns = {k: v for k, v in columns.items() if k in ds.meta.features}
         if cameras:
@@ -333,16 +347,18 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
     return rows
 
 
-def _summary(rows: list[dict], fps: int, cameras: list[str], depth: bool, license: str) -> dict:
+def _summary(rows: list[dict], fps: int, cameras: list[str], depth: bool, license: str,
+             rotation: str = "quat") -> dict:
     return {"episodes": len(rows), "frames": sum(r["num_frames"] for r in rows), "fps": fps,
             "tasks": [r["task"] for r in rows], "object_classes": [r["object_class"] for r in rows],
-            "success": [r["success"] for r in rows], "cameras": cameras, "depth": depth, "license": license}
+            "success": [r["success"] for r in rows], "cameras": cameras, "depth": depth, "license": license,
+            "rotation": rotation}
 
 
 def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: str = "local/lndf_demos",
                  fps: int | None = None, cameras: Sequence[str] | str = (), image_size: tuple[int, int] = (320, 240),
-                 video_codec: str = "h264", depth: bool = False, license: str = "apache-2.0",
-                 overwrite: bool = False, progress: bool = True) -> Path:
+                 video_codec: str = "h264", depth: bool = False, rotation: str = "quat",
+                 license: str = "apache-2.0", overwrite: bool = False, progress: bool = True) -> Path:
     """Write ``demos`` as one LeRobot v3.0 dataset at ``out_dir``; returns the folder.
 
     ``cameras``: names (from each demo's ``cameras``, or the wrist camera ``"wrist"``), or
@@ -350,7 +366,9 @@ def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: 
     ``observation.images.<name>`` at ``image_size`` (width, height), encoded with
     ``video_codec`` (``h264``, ``hevc`` or ``libsvtav1``); skipped, with a message on stderr,
     when MuJoCo cannot render here; ``depth`` adds ``observation.depth.<name>`` (metric depth
-    video). ``fps`` defaults to the demos' recorded rate (it must match).
+    video). ``rotation``: ``"quat"`` (sign-continuous quaternions) or ``"rot6d"`` (the continuous
+    6-D representation) in the policy features (``lndf.dataset.layout``). ``fps`` defaults to the
+    demos' recorded rate (it must match).
     """
     from lndf.dataset import _lerobot
     from lndf.dataset.card import readme
@@ -358,6 +376,7 @@ def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: 
 
     out = Path(out_dir)
     layout.check_repo_id(repo_id)
+    layout.policy_names(rotation)
     if out.parent.is_dir():
         remove_stale_temps(out)
     if out.exists() and not overwrite:
@@ -374,19 +393,19 @@ def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: 
             cameras = []
     nq, nv = demos[0].trajectory.qpos.shape[1], demos[0].trajectory.qvel.shape[1]
     depth = bool(depth and cameras)
-    features = layout.frame_features(nq, nv, {c: (height, width) for c in cameras}, depth)
+    features = layout.frame_features(nq, nv, {c: (height, width) for c in cameras}, depth, rotation)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temp_sibling(out, "partial")
     try:
         with _lerobot.writer(tmp, repo_id, rate, features, robot_type=layout.ROBOT_TYPE,
                              video_codec=video_codec if cameras else None) as ds:
             rows = _write_episodes(ds, demos, tmp, first_index=0, known_uids=set(), cameras=cameras, width=width,
-                                   height=height, depth=depth, progress=progress)
+                                   height=height, depth=depth, progress=progress, rotation=rotation)
         meta = {"format": layout.FORMAT, "phases": list(PHASES), "repo_id": repo_id, "cameras": cameras,
                 "image_size": [width, height] if cameras else None, "video_codec": video_codec if cameras else None,
-                "depth": depth, "license": license}
+                "depth": depth, "rotation": rotation, "license": license}
         write_side_table(tmp, rows, meta)
-        (tmp / "README.md").write_text(readme(_summary(rows, rate, cameras, depth, license), repo_id))
+        (tmp / "README.md").write_text(readme(_summary(rows, rate, cameras, depth, license, rotation), repo_id))
         move_into_place(tmp, out, overwrite)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -423,6 +442,7 @@ def append_demos(dataset_dir: str | os.PathLike, demos: Sequence[Demo], *, progr
                                            f"{feats[key]['shape'][0]}; append demos recorded in the same scene layout")
     cameras = list(meta.get("cameras") or [])
     width, height = meta.get("image_size") or (0, 0)
+    rotation = meta.get("rotation", "quat")
     if cameras:
         from lndf.dataset.render import rgb_available
 
@@ -437,10 +457,12 @@ def append_demos(dataset_dir: str | os.PathLike, demos: Sequence[Demo], *, progr
                                video_codec=meta.get("video_codec")) as ds:
             rows = _write_episodes(ds, demos, tmp, first_index=int(info["total_episodes"]),
                                    known_uids={r["episode_uid"] for r in old_rows}, cameras=cameras, width=width,
-                                   height=height, depth=bool(meta.get("depth")), progress=progress)
+                                   height=height, depth=bool(meta.get("depth")), progress=progress,
+                                   rotation=rotation)
         all_rows = old_rows + rows
         write_side_table(tmp, all_rows, meta)
-        summary = _summary(all_rows, rate, cameras, bool(meta.get("depth")), meta.get("license", "apache-2.0"))
+        summary = _summary(all_rows, rate, cameras, bool(meta.get("depth")), meta.get("license", "apache-2.0"),
+                           rotation)
         (tmp / "README.md").write_text(readme(summary, meta.get("repo_id", f"local/{folder.name}")))
         move_into_place(tmp, folder, overwrite=True)
     except BaseException:

@@ -10,6 +10,9 @@ Frame table (lerobot features, one row per frame):
   every quaternion is sign-continuous along its episode, and the action's takes the sign of the
   state's beside it (the first state quaternion the sign nearer a top-down TCP, the first
   object quaternion the sign nearer the identity);
+- with ``rotation="rot6d"`` each orientation is instead the rotation matrix's first two columns
+  (6 numbers, ``r11 r21 r31 r12 r22 r32``; Zhou et al., CVPR 2019), continuous by construction:
+  state 10, environment state 9, action 10 entries (the feature names say which);
 - ``next.done`` bool: True on an episode's last frame; ``next.success`` bool: True on the last
   frame of an episode that succeeded in simulation;
 - ``task`` (lerobot's per-frame task string): the task's instruction in words
@@ -48,6 +51,7 @@ from lndf.dataset.errors import (
 )
 
 __all__ = ["FORMAT", "SIDE_DIR", "SIDE_TABLE", "FORMAT_FILE", "OBJECTS_DIR", "STATE_NAMES", "ENV_STATE_NAMES", "ACTION_NAMES",
+           "ROTATIONS", "policy_names",
            "IMAGE_PREFIX", "DEPTH_PREFIX", "LNDF_FEATURES", "CODEBASE_VERSION", "check_repo_id", "mesh_file", "read_info", "check_lndf_features", "frame_features"]
 
 FORMAT = "lndf-lerobot-1"
@@ -66,18 +70,36 @@ ACTION_NAMES = ["target_tcp_x_m", "target_tcp_y_m", "target_tcp_z_m", "target_tc
                 "target_tcp_qy", "target_tcp_qz", "target_gripper_opening_m"]
 _POSE_NAMES = [f"T{i}{j}" for i in range(4) for j in range(4)]
 
+ROTATIONS = ("quat", "rot6d")
+"""How ``observation.state``, ``observation.environment_state`` and ``action`` carry orientations."""
+_ROT6D = ["r11", "r21", "r31", "r12", "r22", "r32"]
+
+
+def policy_names(rotation: str = "quat") -> dict[str, list[str]]:
+    """Entry names of ``observation.state``, ``observation.environment_state`` and ``action``."""
+    if rotation == "quat":
+        return {"observation.state": STATE_NAMES, "observation.environment_state": ENV_STATE_NAMES,
+                "action": ACTION_NAMES}
+    if rotation == "rot6d":
+        return {"observation.state": [*STATE_NAMES[:3], *(f"tcp_{r}" for r in _ROT6D), STATE_NAMES[-1]],
+                "observation.environment_state": [*ENV_STATE_NAMES[:3], *(f"obj_{r}" for r in _ROT6D)],
+                "action": [*ACTION_NAMES[:3], *(f"target_tcp_{r}" for r in _ROT6D), ACTION_NAMES[-1]]}
+    from lndf.dataset.errors import DatasetError
+
+    raise DatasetError(f"rotation {rotation!r} is not one of {', '.join(ROTATIONS)}")
+
 LNDF_FEATURES = ("lndf.T_world_tcp", "lndf.T_world_obj", "lndf.gripper_opening_m", "lndf.action", "lndf.time_s",
                  "lndf.qpos", "lndf.qvel", "lndf.phase_index", "lndf.episode_uid")
 
 
-def frame_features(nq: int, nv: int, image_shapes: dict[str, tuple[int, int]], depth: bool = False
-                   ) -> dict[str, dict]:
+def frame_features(nq: int, nv: int, image_shapes: dict[str, tuple[int, int]], depth: bool = False,
+                   rotation: str = "quat") -> dict[str, dict]:
     """The lerobot feature schema; ``image_shapes`` maps camera name -> (height, width);
-    ``depth`` adds a depth video per camera."""
-    f = {
-        "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
-        "observation.environment_state": {"dtype": "float32", "shape": (7,), "names": ENV_STATE_NAMES},
-        "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES},
+    ``depth`` adds a depth video per camera; ``rotation`` (``ROTATIONS``) is how the policy
+    features carry orientations."""
+    f = {key: {"dtype": "float32", "shape": (len(names),), "names": names}
+         for key, names in policy_names(rotation).items()}
+    f.update({
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
         "lndf.T_world_tcp": {"dtype": "float64", "shape": (16,), "names": _POSE_NAMES},
@@ -89,7 +111,7 @@ def frame_features(nq: int, nv: int, image_shapes: dict[str, tuple[int, int]], d
         "lndf.qvel": {"dtype": "float64", "shape": (nv,), "names": [f"qvel_{i}" for i in range(nv)]},
         "lndf.phase_index": {"dtype": "int64", "shape": (1,), "names": ["phase_index"]},
         "lndf.episode_uid": {"dtype": "int64", "shape": (1,), "names": ["episode_uid"]},
-    }
+    })
     for cam, (h, w) in image_shapes.items():
         f[IMAGE_PREFIX + cam] = {"dtype": "video", "shape": (h, w, 3), "names": ["height", "width", "channels"]}
         if depth:

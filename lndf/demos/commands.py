@@ -42,6 +42,9 @@ class Oracle:
     """Rendered image width and height (pixels)."""
     video_codec: Literal["h264", "hevc", "libsvtav1"] = "h264"
     """Video codec (a software encoder; never 'auto', which picks a GPU encoder)."""
+    rotation: Literal["quat", "rot6d"] = "quat"
+    """Orientations in observation.state, observation.environment_state and action: sign-continuous
+    quaternions (w x y z) or the continuous 6-D representation (the rotation matrix's first two columns)."""
     overwrite: bool = False
     """Replace an existing dataset at --out (only once the new one is complete)."""
 
@@ -57,7 +60,7 @@ class Oracle:
         t1 = time.perf_counter()
         export_demos(demos, self.out, repo_id=self.repo_id or f"local/{self.task}_oracle",
                      cameras=list(self.cameras) if self.video else [], image_size=self.image_size,
-                     video_codec=self.video_codec, overwrite=self.overwrite)
+                     video_codec=self.video_codec, rotation=self.rotation, overwrite=self.overwrite)
         t2 = time.perf_counter()
         frames = sum(len(d.trajectory) for d in demos)
         print(f"wrote {len(demos)} verified {self.task} demos ({frames} frames) to {self.out} in {t2 - t0:.1f} s "
