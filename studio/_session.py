@@ -5,13 +5,23 @@ and exports.
 Everything the studio writes stays inside the session folder: paths from the page are resolved
 against it and refused if they escape. ``session.json`` is rewritten atomically after every
 change, so a crash loses at most the action in flight, and a restart restores the session.
+
+One studio at a time works on a session: ``session.lock`` names the process that holds it (pid,
+host, the process's start time), and a second studio is refused. A lock left by a process that
+is gone is taken over, with a notice. Even without that lock (a second studio started on
+another host that shares the folder, or a hand-deleted lock), the demo list is changed only
+inside a short ``flock`` on ``.registry.lock`` that re-reads it from disk first: two writers get
+different demo ids and episodes, and neither's demo is dropped from ``session.json``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import re
+import socket
 import tempfile
 import threading
 import time
@@ -34,6 +44,34 @@ MAX_UPLOAD_STEM = 100
 
 class SessionError(LndfError):
     """A request the session refuses (a path outside it, an oversized or wrong-type upload)."""
+
+
+class SessionLocked(SessionError):
+    """Another live studio holds the session folder."""
+
+
+LOCK_NAME = "session.lock"
+_REGISTRY_FIELDS = ("demos", "deleted", "undo", "next_demo")
+"""The parts of the state that every studio on the folder shares (the rest is what one page shows)."""
+
+
+def _process_start(pid: int) -> str | None:
+    """Start time of process ``pid`` in clock ticks since boot (Linux ``/proc``), or None if
+    there is no such process. With the pid it tells a live holder from a reused pid."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def _alive(pid: int, start: str | None) -> bool:
+    """Whether the lock holder ``pid`` still runs. Without ``/proc`` it cannot be told: taken as
+    alive (the user is told which lock file to delete)."""
+    if not Path("/proc/self/stat").exists():
+        return True
+    now = _process_start(pid)
+    return now is not None and (start is None or now == start)
 
 
 @dataclass
@@ -81,17 +119,101 @@ class SessionState:
 class Session:
     """A session folder and its state. All methods are thread-safe."""
 
-    def __init__(self, root: str | os.PathLike, task: str | None = None):
+    def __init__(self, root: str | os.PathLike, task: str | None = None, lock: bool = True):
         self.root = Path(root).resolve()
         self.root.mkdir(parents=True, exist_ok=True)
         self._lock = threading.RLock()
-        self.state = self._load()
-        if task is not None and task != self.state.task:
-            if self.state.demos:
-                raise SessionError(f"{self.root} holds {len(self.state.demos)} demos of task {self.state.task!r}; "
-                                   f"use another --session folder for {task!r}")
-            self.state.task = task
-            self.save()
+        self.notice = ""
+        """Something the user should be told about opening the session (a stale lock taken over)."""
+        self._holds_lock = False
+        if lock:
+            self._acquire()
+        try:
+            fresh = not self.state_path.exists()
+            self.state = self._load()
+            if task is not None and (fresh or task != self.state.task):
+                if self.state.demos:
+                    raise SessionError(f"{self.root} holds {len(self.state.demos)} demos of task {self.state.task!r}; "
+                                       f"use another --session folder for {task!r}")
+                from lndf.tasks import get_task
+
+                self.state.task = task
+                self.state.object = ObjectChoice(category=get_task(task).demo_category)  # the bowl task starts with a bowl
+                self.save()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- the session lock -------------------------------------------------------------------
+    @property
+    def lock_path(self) -> Path:
+        return self.root / LOCK_NAME
+
+    def _acquire(self) -> None:
+        """Take ``session.lock`` (created with O_EXCL, so of two studios starting at once one
+        wins), or refuse if a live studio holds it; a lock whose process is gone is taken over."""
+        me = {"pid": os.getpid(), "host": socket.gethostname(), "start": _process_start(os.getpid()),
+              "since": time.time()}
+        for _ in range(3):
+            try:
+                fd = os.open(self.lock_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                holder = self._read_lock()
+                if holder is None:  # being written by a studio starting right now, or garbage
+                    time.sleep(0.05)
+                    holder = self._read_lock()
+                host = holder.get("host", "?") if holder else "?"
+                pid = holder.get("pid") if holder else None
+                if holder and host == me["host"] and isinstance(pid, int) and not _alive(pid, holder.get("start")):
+                    self.notice = f"took over the lock of a studio that is gone (pid {pid} on {host})"
+                    with contextlib.suppress(FileNotFoundError):
+                        os.remove(self.lock_path)
+                    continue
+                where = f"pid {pid} on {host}" if holder else "a lock file that cannot be read"
+                raise SessionLocked(f"session {self.root} is open in another studio ({where}); stop that studio, "
+                                    f"or pass another --session folder (if it is gone, delete {self.lock_path})")
+            with os.fdopen(fd, "w") as f:
+                json.dump(me, f)
+            self._holds_lock = True
+            return
+        raise SessionLocked(f"session {self.root}: could not take {self.lock_path}; is another studio starting?")
+
+    def _read_lock(self) -> dict | None:
+        try:
+            holder = json.loads(self.lock_path.read_text())
+        except (OSError, ValueError):
+            return None
+        return holder if isinstance(holder, dict) else None
+
+    def close(self) -> None:
+        """Give the session lock back (only if this session holds it)."""
+        if self._holds_lock:
+            holder = self._read_lock()
+            if holder and holder.get("pid") == os.getpid():
+                with contextlib.suppress(FileNotFoundError):
+                    os.remove(self.lock_path)
+            self._holds_lock = False
+
+    @contextlib.contextmanager
+    def _registry(self):
+        """Change the demo list: under an exclusive ``flock`` (across processes), re-read it
+        from ``session.json`` first and save after. Keeps two writers from reusing a demo id or
+        dropping each other's demo even if both work on the folder."""
+        with self._lock, open(self.root / ".registry.lock", "a+") as lockfile:
+            fcntl.flock(lockfile, fcntl.LOCK_EX)
+            try:
+                self._refresh_registry()
+                yield
+                self._write()
+            finally:
+                fcntl.flock(lockfile, fcntl.LOCK_UN)
+
+    def _refresh_registry(self) -> None:
+        if not self.state_path.exists():
+            return
+        disk = self._load()
+        for name in _REGISTRY_FIELDS:
+            setattr(self.state, name, getattr(disk, name))
 
     # -- persistence ------------------------------------------------------------------------
     @property
@@ -115,6 +237,12 @@ class Session:
         return state
 
     def save(self) -> None:
+        """Write what is on screen, with the demo list as it is on disk (another writer's demos
+        are kept)."""
+        with self._registry():
+            pass
+
+    def _write(self) -> None:
         with self._lock:
             blob = json.dumps({"format": FORMAT, "version": VERSION, "saved": time.time(), "state": asdict(self.state)},
                               indent=1)
@@ -152,13 +280,16 @@ class Session:
         folder = self.resolve("uploads")
         folder.mkdir(exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".upload.", suffix=suffix)
-        with os.fdopen(fd, "wb") as f:
-            f.write(content)
-        try:
+        try:  # nothing half-written stays: the temp file goes whatever fails (a full disk included)
+            with os.fdopen(fd, "wb") as f:
+                f.write(content)
             read_mesh_file(tmp)
         except LndfError as exc:
             os.remove(tmp)
             raise SessionError(f"{name[:60]}: {str(exc).split(': ', 1)[-1]}") from None
+        except BaseException:
+            os.remove(tmp)
+            raise
         target = folder / safe
         try:
             os.replace(tmp, target)
@@ -178,7 +309,7 @@ class Session:
         from lndf.dataset.export import episode_uid
 
         uid = episode_uid(demo)
-        with self._lock:
+        with self._registry():
             for entry in self.state.demos:
                 if entry.uid == uid:
                     raise SessionError(f"this demo is identical to {entry.demo_id}; change the grasp or the placement")
@@ -188,35 +319,45 @@ class Session:
                     self.state.demos.append(entry)
                     self.state.demos.sort(key=lambda d: d.demo_id)
                     self.state.undo.append(["record", entry.demo_id])
-                    self.save()
                     return entry
+            demo_id = self._claim_demo_id()
             if (self.demos_dir / "meta" / "info.json").is_file():
                 index = int(dataset_info(self.demos_dir)["episodes"])
                 append_demos(self.demos_dir, [demo], progress=False)
             else:
                 index = 0
                 export_demos([demo], self.demos_dir, repo_id="local/lndf_studio_session", progress=False)
-            demo_id = f"demo_{self.state.next_demo:03d}"
             traj = demo.trajectory
             entry = DemoEntry(demo_id, index, uid, time.time(), demo.object_ref.get("object_id", "?"),
                               bool(traj.grasp_success), None if traj.place_success is None else bool(traj.place_success))
             self.state.demos.append(entry)
-            self.state.next_demo += 1
             self.state.undo.append(["record", demo_id])
-            self.save()
             return entry
 
+    def _claim_demo_id(self) -> str:
+        """The next free demo id, claimed by creating ``.demo_ids/<id>`` with O_EXCL: the file
+        system gives each id to one writer only, whatever else goes wrong."""
+        folder = self.root / ".demo_ids"
+        folder.mkdir(exist_ok=True)
+        while True:
+            demo_id = f"demo_{self.state.next_demo:03d}"
+            self.state.next_demo += 1
+            try:
+                os.close(os.open(folder / demo_id, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+            except FileExistsError:
+                continue
+            return demo_id
+
     def delete_demo(self, demo_id: str) -> None:
-        with self._lock:
+        with self._registry():
             entry = self._find(demo_id)
             self.state.demos.remove(entry)
             self.state.deleted.append(entry)
             self.state.undo.append(["delete", demo_id])
-            self.save()
 
     def undo(self) -> str | None:
         """Undo the last record or delete; returns what was undone."""
-        with self._lock:
+        with self._registry():
             if not self.state.undo:
                 return None
             action, demo_id = self.state.undo.pop()
@@ -229,7 +370,6 @@ class Session:
                 self.state.deleted.remove(entry)
                 self.state.demos.append(entry)
                 self.state.demos.sort(key=lambda d: d.demo_id)
-            self.save()
             return f"{action} {demo_id}"
 
     def load_demo(self, demo_id: str):
