@@ -3,9 +3,17 @@
 Each body becomes a frame node; each visible geom a mesh child of its body's frame, so a
 frame update only moves body frames (a dozen messages), never re-sends geometry. Colours are
 per geom and can be overridden per body (collision feedback).
+
+Every view lives under a root node of its own (``/sim/0``, ``/sim/1``, ...), so a rebuilt scene
+never reuses a node name of the one it replaces: a viser client keeps the pose of a removed node
+when a node of the same name is created again, and viser sends no pose equal to its default —
+so a bottle's mesh, whose geom frame is the identity, was drawn with the tilt of the mug's
+(a mug's inertial frame is tilted by its handle) until the page was reloaded.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import mujoco
 import numpy as np
@@ -46,11 +54,16 @@ def geom_trimesh(model: mujoco.MjModel, g: int) -> trimesh.Trimesh | None:
     return None
 
 
+_generation = itertools.count()
+
+
 class MujocoSceneView:
     """Viser nodes for the geoms of ``groups`` in ``model``; call ``update(data)`` to move them."""
 
     def __init__(self, server: viser.ViserServer, model: mujoco.MjModel, root: str = "/sim", groups=(0, 1, 2)):
+        root = f"{root}/{next(_generation)}"
         self.server, self.model, self.root = server, model, root
+        self.root_frame = server.scene.add_frame(root, show_axes=False)
         self.body_frames: dict[int, viser.FrameHandle] = {}
         self.geom_nodes: dict[int, viser.MeshHandle] = {}
         self.geom_color: dict[int, tuple[int, int, int]] = {}
@@ -86,5 +99,6 @@ class MujocoSceneView:
     def remove(self) -> None:
         for frame in self.body_frames.values():
             frame.remove()
+        self.root_frame.remove()
         self.body_frames.clear()
         self.geom_nodes.clear()

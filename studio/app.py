@@ -25,17 +25,44 @@ from lndf.errors import LndfError, ParameterError
 from lndf.geometry import check_rigid, invert_T, make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
 from lndf.tasks import TASK_NAMES, get_task
 from studio._scene_view import MujocoSceneView
-from studio._session import ObjectChoice, Session, SessionError
+from studio._session import MAX_UPLOAD_BYTES, ObjectChoice, Session, SessionError
+from studio._upload_limit import refuse_oversize_uploads
 
 log = logging.getLogger("lndf.studio")
 
 DEMO_TARGET = (5, 10)
 COLLISION_RGB = (230, 40, 40)
+GHOST_RGB = (90, 160, 230)
+MOVE_MERGE_S = 0.6
+"""Pose updates of one kind closer together than this are one move for Undo move (a gizmo drag
+sends a dozen)."""
 COLLISION_TOL_M = 0.001
 CAMERA_PRESETS = {
     "front": ((0.0, -0.75, 0.45), (0.0, 0.0, 0.08)),
+    "side": ((0.75, 0.0, 0.2), (0.0, 0.0, 0.08)),
     "top": ((0.0, -0.05, 1.0), (0.0, 0.0, 0.0)),
 }
+
+
+_GRASP_HINT = {
+    "rim": "put the gripper over the rim, fingers across the wall (*Snap roll*), then *Slide to contact*",
+    "neck": "put the gripper around the neck, fingers across it (*Snap roll*), then *Slide to contact*",
+    "handle": "approach the handle from the side (*Camera: side*), fingers across the handle (*Snap roll*)",
+}
+_PLACE_HINT = {
+    "rack_hang": "move the blue ghost so the handle hangs on the rack peg (red: it collides), then *Test place*",
+    "shelf_upright": "move the blue ghost onto the shelf, standing (red: it collides), then *Test place*",
+}
+
+
+def task_guidance(task) -> str:
+    """What the page tells the user to do for ``task`` (markdown)."""
+    steps = [f"1. {_GRASP_HINT[task.grasp_kind]}; *Test grasp*."]
+    if task.has_place:
+        steps.append(f"2. {_PLACE_HINT[task.place_kind]}.")
+    lo, hi = DEMO_TARGET
+    steps.append(f"{len(steps) + 1}. *Record*; then another grasp on another object: {lo}-{hi} demos.")
+    return f"**Task {task.name}:** {task.description}.\n\n" + "\n".join(steps)
 
 
 _DATASET_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
@@ -56,6 +83,19 @@ class StudioConfig:
     """Session folder: demos, uploads and exports are kept here and restored on restart."""
     export_video: bool = True
     """Export writes RGB video of the four scene cameras and the wrist camera (Record never renders)."""
+
+
+def rpy_deg_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (deg) of ``R`` = Rz(yaw) @ Ry(pitch) @ Rx(roll), about the world axes."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_euler("xyz", degrees=True)
+
+
+def matrix_from_rpy_deg(rpy_deg) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("xyz", np.asarray(rpy_deg, dtype=np.float64), degrees=True).as_matrix()
 
 
 def _T_from_gizmo(position, wxyz) -> np.ndarray:
@@ -82,9 +122,25 @@ class Studio:
         self.status = "ready"
         self._playback_token = 0
         self._gui: dict[str, Any] = {}
-        if server is not None:
-            self._build_gui()
-        self.load_object(self.session.state.object, keep_gripper=True)
+        self._syncing = False  # True while the server writes pose fields (their callbacks then do nothing)
+        self._moves: list[tuple[str, np.ndarray]] = []
+        """Undo move: (``"gripper"`` | ``"placement"``, pose before the move)."""
+        self._redo: list[tuple[str, np.ndarray]] = []
+        self._last_move = ("", 0.0)
+        self._notes: list = []
+        """Outcome notifications on the pages (each in the tab that asked); cleared when a pose changes."""
+        self.placement_penetration_m = 0.0
+        try:
+            if server is not None:
+                self._build_gui()
+            self.load_object(self.session.state.object, keep_gripper=True)
+        except BaseException:
+            self.session.close()
+            raise
+        if self.session.notice:
+            self._set_status(f"Note: {self.session.notice}")
+        if server is not None:  # the first Record of a process paid these imports (lerobot: seconds)
+            threading.Thread(target=_warm_up, name="studio-warm-up", daemon=True).start()
 
     # ------------------------------------------------------------------------------------
     # Object
@@ -129,10 +185,15 @@ class Studio:
             if not keep_gripper or state.T_world_obj_place is None:
                 state.T_world_obj_place = self._default_placement().tolist()
             self.last_grasp = self.last_place = None
+            self._moves.clear()
+            self._redo.clear()
             self.session.save()
             self._apply_gripper()
+            self._check_placement()
             if self.server is not None:
                 self._rebuild_view()
+                self._sync_object_panel()
+                self._clear_notes()
         return f"loaded {name}{note}"
 
     def new_object(self, category: str, seed: int, scale: float = 1.0) -> str:
@@ -179,11 +240,55 @@ class Studio:
         """Move the gripper; returns the penetration depth (m) with object, fixture or table."""
         T = check_rigid(T_world_tcp, "T_world_tcp")
         with self.lock:
+            self._remember("gripper", self.T_world_tcp)
             self.session.state.T_world_tcp = T.tolist()
             self.last_grasp = None
             depth = self._apply_gripper()
             self.session.save()
+        self._clear_notes()
         return depth
+
+    def _remember(self, what: str, T_before: np.ndarray) -> None:
+        """Keep the pose before a move for Undo move; the updates of one drag are one move."""
+        now = time.monotonic()
+        kind, when = self._last_move
+        if not (self._moves and kind == what and now - when < MOVE_MERGE_S):
+            self._moves.append((what, np.array(T_before)))
+            del self._moves[:-200]
+        self._last_move = (what, now)
+        self._redo.clear()
+
+    def _restore(self, what: str, T: np.ndarray) -> None:
+        with self.lock:
+            if what == "gripper":
+                self.session.state.T_world_tcp = T.tolist()
+                self.last_grasp = None
+                self._apply_gripper()
+            else:
+                self.session.state.T_world_obj_place = T.tolist()
+                self.last_place = None
+                self._check_placement()
+            self.session.save()
+            self._last_move = ("", 0.0)
+        self._clear_notes()
+        self._sync_gizmos()
+
+    def undo_move(self) -> str | None:
+        """Put the gripper or the placement back where it was before the last move; returns
+        which one moved (None: nothing to undo)."""
+        return self._step_move(self._moves, self._redo)
+
+    def redo_move(self) -> str | None:
+        return self._step_move(self._redo, self._moves)
+
+    def _step_move(self, source: list, target: list) -> str | None:
+        with self.lock:
+            if not source:
+                return None
+            what, T = source.pop()
+            target.append((what, self.T_world_tcp if what == "gripper" else self.T_world_obj_place))
+            self._restore(what, T)
+        return what
 
     def set_opening(self, opening_m: float) -> float:
         from lndf.sim.gripper import MAX_OPENING_M
@@ -260,17 +365,24 @@ class Studio:
             return True
 
     def snap_roll(self) -> None:
-        """Rotate about the approach axis so the fingers close across the object's wall: the
-        closing axis points radially from the object's axis (or across the axis if the
-        gripper is on it)."""
+        """Rotate about the approach axis so the fingers close across the object: from above
+        (approach within 45 deg of the object's axis) the closing axis points radially from the
+        object's axis, across the wall (or across the axis if the gripper is on it); from the
+        side it is level and across the approach, so the fingers straddle the body, the neck or
+        the handle. (Taking the radial direction from the side, too, made it nearly parallel to
+        the approach; what was left of it pointed up and down, and the lower finger went into
+        the table.)"""
         with self.lock:
             T = self.T_world_tcp.copy()
             z = T[:3, 2]
             axis_point, axis_dir = self.T_world_obj[:3, 3], self.T_world_obj[:3, 2]
-            rel = T[:3, 3] - axis_point
-            radial = rel - np.dot(rel, axis_dir) * axis_dir
-            y = radial - np.dot(radial, z) * z
-            if np.linalg.norm(y) < 1e-4:
+            if abs(np.dot(z, axis_dir)) >= np.cos(np.radians(45.0)):
+                rel = T[:3, 3] - axis_point
+                radial = rel - np.dot(rel, axis_dir) * axis_dir
+                y = radial - np.dot(radial, z) * z
+                if np.linalg.norm(y) < 1e-4:
+                    y = np.cross(axis_dir, z)
+            else:
                 y = np.cross(axis_dir, z)
             if np.linalg.norm(y) < 1e-6:
                 return
@@ -290,11 +402,19 @@ class Studio:
         with self.lock:
             result = grasp_check(self.scene, self.T_world_obj, self.T_world_tcp)
             self.last_grasp = result
-            frames = self._grasp_motion() if self.view is not None else None
             self._apply_gripper()
-            if frames is not None:
-                self._play(frames)
+        if self.view is not None:  # the outcome is shown now; the playback follows when simulated
+            threading.Thread(target=self._play_grasp_motion, args=(self._playback_token,), name="studio-motion",
+                             daemon=True).start()
         return result
+
+    def _play_grasp_motion(self, token: int) -> None:
+        with self.lock:
+            if token != self._playback_token:
+                return  # the gripper moved meanwhile
+            frames = self._grasp_motion()
+            self._apply_gripper()
+            self._play(frames)
 
     def _grasp_motion(self) -> np.ndarray:
         """States of the simulated approach, close and lift, for the playback."""
@@ -330,12 +450,44 @@ class Studio:
 
         threading.Thread(target=run, name="studio-playback", daemon=True).start()
 
-    def set_placement(self, T_world_obj_place: np.ndarray) -> None:
+    def set_placement(self, T_world_obj_place: np.ndarray) -> float:
+        """Move the placement (the object's pose on the fixture); returns how deep the object
+        would be in the fixture or the table there (m): the ghost turns red beyond 1 mm."""
         T = check_rigid(T_world_obj_place, "T_world_obj_place")
         with self.lock:
+            self._remember("placement", self.T_world_obj_place)
             self.session.state.T_world_obj_place = T.tolist()
             self.last_place = None
+            depth = self._check_placement()
             self.session.save()
+        self._clear_notes()
+        return depth
+
+    def reset_placement(self) -> float:
+        """Back to the task's starting placement (above the peg, or on the shelf)."""
+        depth = self.set_placement(self._default_placement())
+        self._sync_gizmos()
+        return depth
+
+    def _check_placement(self) -> float:
+        """Penetration of the object at the placement with the fixture or the table; tints the ghost."""
+        import mujoco
+
+        from lndf.sim.checks import start_penetration
+
+        if not self.task.has_place or self.session.state.T_world_obj_place is None:
+            return 0.0
+        with self.lock:
+            s = self.scene
+            s.reset(self.T_world_obj_place)
+            mujoco.mj_forward(s.model, s.data)
+            depth = start_penetration(s, ("object",), ("fixture", "table"))
+            self._apply_gripper()
+        self.placement_penetration_m = depth
+        ghost = self._gui.get("place_ghost")
+        if ghost is not None:
+            ghost.color = COLLISION_RGB if depth > COLLISION_TOL_M else GHOST_RGB
+        return depth
 
     @property
     def T_world_obj_place(self) -> np.ndarray:
@@ -360,7 +512,7 @@ class Studio:
         trained on it."""
         from lndf.demos.record import build_demo
         from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-        from lndf.sim.checks import grasp_check, place_check
+        from lndf.sim.checks import describe_outcome, grasp_check, place_check
         from lndf.sim.trajectory import simulate_trajectory
 
         with self.lock:
@@ -370,7 +522,7 @@ class Studio:
             if P is not None:
                 self.last_place = self.last_place or place_check(self.scene, P)
             checks = (("grasp", self.last_grasp),) + ((("place", self.last_place),) if P is not None else ())
-            failed = [f"{what} check: {res.reason}" for what, res in checks if not res.success]
+            failed = [f"{what} check: {res.reason} ({describe_outcome(res)})" for what, res in checks if not res.success]
             if failed:
                 self._apply_gripper()
                 raise ParameterError(f"not recorded: the {'; the '.join(failed)}; adjust the pose until Test passes")
@@ -378,7 +530,9 @@ class Studio:
             traj = simulate_trajectory(self.scene, self.T_world_obj, G, tcp_place, T_world_obj_place=P)
             if not traj.success:
                 self._apply_gripper()
-                raise ParameterError(f"not recorded: the simulated demo failed ({traj.reason}); "
+                words = f": {describe_outcome(traj.place_result)}" if traj.place_result is not None and \
+                    not traj.place_result.success else ""
+                raise ParameterError(f"not recorded: the simulated demo failed ({traj.reason}){words}; "
                                      "adjust the grasp or the placement and Test them first")
             cameras = reference_cameras(DEFAULT_FOCUS_WORLD)
             self.scene.reset(self.T_world_obj)
@@ -428,31 +582,43 @@ class Studio:
         cameras = "all" if self.config.export_video else ()
         return Path(export_demos(demos, out, repo_id=repo_id, cameras=cameras, overwrite=True))
 
-    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf") -> dict:
+    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf",
+                         progress=None) -> dict:
         """Load a new object, transfer the session's demos to it, put the gripper and the
-        placement where the transfer says, and test both in simulation."""
+        placement where the transfer says, and test both in simulation. ``progress(fraction,
+        what)`` is told each stage (L-NDF takes a minute or more on a CPU). The Object panel
+        shows the new object from the moment it is loaded: a Record goes to the object on screen."""
         from lndf.transfer.transfer import Transferer
 
+        report = progress or (lambda fraction, what: None)
         demos = self.session.load_demos()
         if not demos:
             raise SessionError("record at least one demo before previewing a transfer")
+        report(0.05, f"loading {category} {seed}")
         self.new_object(category, seed, scale)
         with self.lock:
             from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
 
+            report(0.15, "observing the new object with the four cameras")
             self.scene.reset(self.T_world_obj)
             cloud = self.scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
+            report(0.25, f"loading {method} and {len(demos)} demos")
             transferer = Transferer(self.task.name, demos, method=method)
+            report(0.35, "transferring the grasp")
             grasp = transferer.grasp(cloud)
             out = {"grasp_energy": grasp.energy, "seconds": grasp.seconds}
             self.set_tcp(grasp.T_world_tcp)
+            report(0.6, "testing the grasp")
             out["grasp"] = self.test_grasp()
             if self.task.has_place:
+                report(0.65, "transferring the placement")
                 place = transferer.place(cloud)
                 self.set_placement(place.T_world_motion @ self.T_world_obj)
+                report(0.95, "testing the placement")
                 out["place"] = self.test_place()
                 out["place_energy"], out["seconds"] = place.energy, out["seconds"] + place.seconds
             self._sync_gizmos()
+        report(1.0, "done")
         return out
 
     def push(self, repo_id: str, name: str = "dataset", private: bool = False) -> str:
@@ -469,16 +635,19 @@ class Studio:
     # ------------------------------------------------------------------------------------
     # GUI (thin: every callback calls one of the methods above)
 
-    def _report(self, fn, *args, **kwargs):
-        """Run an action from a GUI callback; show its outcome or its error in the status line."""
+    def _report(self, fn, *args, client=None, **kwargs):
+        """Run an action from a GUI callback; show its outcome or its error in the status line
+        (and an error as a notification in the tab that asked)."""
         try:
             out = fn(*args, **kwargs)
         except LndfError as exc:
             self._set_status(f"**Error:** {exc}")
+            self._notify(client, "Not done", str(exc), ok=False)
             return None
         except Exception as exc:  # keep the server alive; the traceback goes to the log
             log.exception("studio action failed")
             self._set_status(f"**Internal error:** {type(exc).__name__}: {exc}")
+            self._notify(client, "Internal error", f"{type(exc).__name__}: {exc}", ok=False)
             return None
         return out
 
@@ -486,6 +655,22 @@ class Studio:
         self.status = text
         if "status" in self._gui:
             self._gui["status"].content = text
+
+    def _notify(self, client, title: str, body: str, ok: bool | None = None) -> None:
+        """An outcome where the eye is: a notification in the tab that asked (none without one)."""
+        if client is None:
+            return
+        color = None if ok is None else ("green" if ok else "red")
+        self._notes.append(client.add_notification(title, body, color=color, with_close_button=True))
+
+    def _clear_notes(self) -> None:
+        """Outcomes are of a pose: when a pose changes they go."""
+        notes, self._notes = self._notes, []
+        for note in notes:
+            try:
+                note.remove()
+            except Exception:  # noqa: BLE001 - the tab may be gone
+                pass
 
     def _rebuild_view(self) -> None:
         if self.view is not None:
@@ -496,7 +681,7 @@ class Studio:
             mesh = self.scene.obj.mesh
             self._gui["place_ghost"] = self.server.scene.add_mesh_simple(
                 "/gizmo/place/ghost", vertices=mesh.vertices.astype(np.float32), faces=mesh.faces.astype(np.uint32),
-                color=(90, 160, 230), opacity=0.45)
+                color=COLLISION_RGB if self.placement_penetration_m > COLLISION_TOL_M else GHOST_RGB, opacity=0.45)
         self._apply_gripper()
         self._sync_gizmos()
 
@@ -510,6 +695,36 @@ class Studio:
             g["place_gizmo"].position, g["place_gizmo"].wxyz = T[:3, 3], quat_wxyz_from_matrix(T[:3, :3])
         if "width" in g and abs(g["width"].value - self.session.state.opening_m) > 1e-9:
             g["width"].value = self.session.state.opening_m
+        self._sync_pose_fields()
+
+    def _sync_pose_fields(self) -> None:
+        """Write the poses into the numeric fields (their callbacks ignore these writes)."""
+        g = self._gui
+        self._syncing = True
+        try:
+            for prefix, T in (("tcp", self.T_world_tcp), ("place", self.T_world_obj_place)):
+                if f"{prefix}_xyz" in g:
+                    g[f"{prefix}_xyz"].value = tuple(float(v) for v in np.round(T[:3, 3], 4))
+                    g[f"{prefix}_rpy"].value = tuple(float(v) for v in np.round(rpy_deg_from_matrix(T[:3, :3]), 2))
+        finally:
+            self._syncing = False
+        if "place_depth" in g:
+            d = self.placement_penetration_m
+            g["place_depth"].content = (f"**Placement collides: {d * 1000:.1f} mm deep**" if d > COLLISION_TOL_M
+                                        else "placement: no collision")
+
+    def _sync_object_panel(self) -> None:
+        """Show the object in the scene in the Object panel (also after a transfer preview)."""
+        g, choice = self._gui, self.session.state.object
+        if "category" not in g:
+            return
+        if choice.kind == "procedural":
+            g["category"].value = choice.category
+            g["seed"].value = int(choice.seed)
+        else:
+            g["mesh_path"].value = choice.mesh_file or ""
+        g["scale"].value = float(choice.scale)
+        g["object_name"].content = f"In the scene: **{self.current_object.object_id}**"
 
     def _refresh_demo_list(self) -> None:
         g = self._gui
@@ -522,95 +737,122 @@ class Studio:
         lo, hi = DEMO_TARGET
         g["progress"].content = f"**{n}** demos recorded (target {lo}-{hi})" + (" - enough to export" if n >= lo else "")
 
+    def _button(self, label: str, action, **kwargs):
+        """A button whose click runs ``action(client)`` through ``_report``."""
+        button = self.server.gui.add_button(label, **kwargs)
+        button.on_click(lambda event: self._report(action, event.client, client=event.client))
+        return button
+
+    def _pose_fields(self, prefix: str, on_change) -> None:
+        g, gui = self._gui, self.server.gui
+        g[f"{prefix}_xyz"] = gui.add_vector3("Position (m)", (0.0, 0.0, 0.0), step=0.001)
+        g[f"{prefix}_rpy"] = gui.add_vector3("Roll/pitch/yaw (deg)", (0.0, 0.0, 0.0), step=1.0)
+
+        def changed(event) -> None:
+            if self._syncing:
+                return
+            T = make_T(matrix_from_rpy_deg(g[f"{prefix}_rpy"].value), np.asarray(g[f"{prefix}_xyz"].value))
+            self._report(on_change, T, client=event.client)
+
+        g[f"{prefix}_xyz"].on_update(changed)
+        g[f"{prefix}_rpy"].on_update(changed)
+
     def _build_gui(self) -> None:
         from lndf.objects.families import CATEGORIES
 
         srv, gui, g = self.server, self.server.gui, self._gui
         srv.scene.set_up_direction("+z")
         srv.scene.add_grid("/grid", width=1.2, height=1.2, cell_size=0.05, plane="xy", position=(0, 0, 0.0005))
+        g["guide"] = gui.add_markdown(task_guidance(self.task))
         g["status"] = gui.add_markdown("ready")
         with gui.add_folder("View"):
-            for preset in ("front", "top", "gripper"):
-                button = gui.add_button(f"Camera: {preset}")
-                button.on_click(lambda event, p=preset: self._camera_preset(event.client, p))
+            for preset in ("front", "side", "top", "gripper"):
+                self._button(f"Camera: {preset}", lambda client, p=preset: self._camera_preset(client, p))
         with gui.add_folder("Object"):
+            g["object_name"] = gui.add_markdown("")
             g["category"] = gui.add_dropdown("Class", CATEGORIES, initial_value=self.session.state.object.category or "mug")
             g["seed"] = gui.add_number("Seed", initial_value=int(self.session.state.object.seed), min=0, step=1)
             g["scale"] = gui.add_slider("Scale", min=0.5, max=2.0, step=0.01, initial_value=float(self.session.state.object.scale))
-            load = gui.add_button("Load object")
-            load.on_click(lambda _: self._report(self._gui_load_object))
-            rand = gui.add_button("New random instance")
-            rand.on_click(lambda _: self._report(self._gui_random_object))
+            self._button("Load object", lambda client: self._gui_load_object())
+            self._button("New random instance", lambda client: self._gui_random_object())
             g["mesh_path"] = gui.add_text("Mesh file (in session)", initial_value="")
-            mesh_btn = gui.add_button("Load mesh file")
-            mesh_btn.on_click(lambda _: self._report(lambda: self._set_status(self.load_mesh(g["mesh_path"].value, g["scale"].value))))
+            self._button("Load mesh file", lambda client: self._set_status(self.load_mesh(g["mesh_path"].value, g["scale"].value)))
             upload = gui.add_upload_button("Upload mesh", mime_type="*/*")
-            upload.on_upload(lambda _: self._report(lambda: self._set_status(
-                self.upload_mesh(upload.value.name, upload.value.content, g["scale"].value))))
+            upload.on_upload(lambda event: self._report(lambda: self._set_status(
+                self.upload_mesh(upload.value.name, upload.value.content, g["scale"].value)), client=event.client))
+            refuse_oversize_uploads(srv, upload, MAX_UPLOAD_BYTES, self._upload_refused)
             g["handle_shape"] = gui.add_dropdown("Handle shape", ("round", "D", "angled"), initial_value="round")
             g["handle_height"] = gui.add_slider("Handle height", min=0.2, max=0.8, step=0.01, initial_value=0.5)
             g["handle_azimuth"] = gui.add_slider("Handle azimuth (deg)", min=-180, max=180, step=5, initial_value=0)
-            handle = gui.add_button("Attach handle")
-            handle.on_click(lambda _: self._report(lambda: self._set_status(self.attach_handle(
+            self._button("Attach handle", lambda client: self._set_status(self.attach_handle(
                 shape=g["handle_shape"].value, height_frac=float(g["handle_height"].value),
-                azimuth_deg=float(g["handle_azimuth"].value)))))
+                azimuth_deg=float(g["handle_azimuth"].value))))
         with gui.add_folder("Gripper"):
             g["width"] = gui.add_slider("Opening (m)", min=0.0, max=0.08, step=0.001, initial_value=float(self.session.state.opening_m))
-            g["width"].on_update(lambda _: self._report(self._gui_opening))
-            slide = gui.add_button("Slide to contact")
-            slide.on_click(lambda _: self._report(lambda: (self.slide_to_contact(), self._sync_gizmos())))
-            snap = gui.add_button("Snap roll to object axis")
-            snap.on_click(lambda _: self._report(lambda: (self.snap_roll(), self._sync_gizmos())))
+            g["width"].on_update(lambda event: self._report(self._gui_opening, client=event.client))
+            self._pose_fields("tcp", self._gui_tcp_typed)
+            self._button("Slide to contact", lambda client: (self.slide_to_contact(), self._sync_gizmos()))
+            self._button("Snap roll to object axis", lambda client: (self.snap_roll(), self._sync_gizmos()))
             g["align"] = gui.add_checkbox("Align approach on click", initial_value=False)
             g["contact"] = gui.add_markdown("")
+        with gui.add_folder("Moves"):
+            self._button("Undo move", lambda client: self._set_status(f"undid the {self.undo_move() or 'nothing'} move"))
+            self._button("Redo move", lambda client: self._set_status(f"redid the {self.redo_move() or 'nothing'} move"))
         with gui.add_folder("Grasp"):
-            tg = gui.add_button("Test grasp")
-            tg.on_click(lambda _: self._report(self._gui_test_grasp))
+            self._button("Test grasp", self._gui_test_grasp)
         if self.task.has_place:
             with gui.add_folder("Placement"):
-                tp = gui.add_button("Test place")
-                tp.on_click(lambda _: self._report(self._gui_test_place))
+                self._pose_fields("place", lambda T: self.set_placement(T))
+                g["place_depth"] = gui.add_markdown("")
+                self._button("Reset placement", lambda client: self.reset_placement())
+                self._button("Test place", self._gui_test_place)
         with gui.add_folder("Demos"):
             g["progress"] = gui.add_markdown("")
-            rec = gui.add_button("Record")
-            rec.on_click(lambda _: self._report(lambda: self._set_status(f"recorded {self.record().demo_id}")))
+            self._button("Record", self._gui_record)
             g["demo_list"] = gui.add_dropdown("Demo", ["(none)"])
-            rep = gui.add_button("Replay")
-            rep.on_click(lambda _: self._report(lambda: self.replay(g["demo_list"].value)))
-            dele = gui.add_button("Delete")
-            dele.on_click(lambda _: self._report(lambda: (self.delete_demo(g["demo_list"].value), self._set_status("deleted"))))
-            und = gui.add_button("Undo")
-            und.on_click(lambda _: self._report(lambda: self._set_status(f"undid {self.undo() or 'nothing'}")))
+            self._button("Replay", lambda client: self.replay(g["demo_list"].value))
+            self._button("Delete", lambda client: (self.delete_demo(g["demo_list"].value), self._set_status("deleted")))
+            self._button("Undo", lambda client: self._set_status(f"undid {self.undo() or 'nothing'}"))
         with gui.add_folder("Export"):
             g["dataset_name"] = gui.add_text("Dataset folder", initial_value="dataset")
-            exp = gui.add_button("Export LeRobot dataset")
-            exp.on_click(lambda _: self._report(lambda: self._set_status(f"exported to {self.export(g['dataset_name'].value)}")))
+            self._button("Export LeRobot dataset",
+                         lambda client: self._set_status(f"exported to {self.export(g['dataset_name'].value)}"))
             g["repo_id"] = gui.add_text("Hub repo id", initial_value="", hint="USER/NAME; token from HF_TOKEN")
             g["private"] = gui.add_checkbox("Private", initial_value=True)
-            push = gui.add_button("Push to the Hub")
-            push.on_click(lambda _: self._report(lambda: self._set_status(
-                f"pushed: {self.push(g['repo_id'].value, g['dataset_name'].value, g['private'].value)}")))
+            self._button("Push to the Hub", lambda client: self._set_status(
+                f"pushed: {self.push(g['repo_id'].value, g['dataset_name'].value, g['private'].value)}"))
 
         with gui.add_folder("Transfer preview"):
             g["preview_category"] = gui.add_dropdown("New object class", CATEGORIES, initial_value="bowl_handle")
             g["preview_seed"] = gui.add_number("New object seed", initial_value=1_000_100, min=0, step=1)
-            prev = gui.add_button("Transfer demos (L-NDF)")
-            prev.on_click(lambda _: self._report(self._gui_preview))
+            self._button("Transfer demos (L-NDF)", self._gui_preview)
+            g["preview_progress"] = gui.add_progress_bar(0.0, visible=False, animated=True)
 
         tcp = srv.scene.add_transform_controls("/gizmo/tcp", scale=0.12, depth_test=False)
-        tcp.on_update(lambda _: self._report(self._gui_tcp_moved))
+        tcp.on_update(lambda event: self._report(self._gui_tcp_moved, client=event.client))
         g["tcp_gizmo"] = tcp
         if self.task.has_place:
             place = srv.scene.add_transform_controls("/gizmo/place", scale=0.1, depth_test=False)
-            place.on_update(lambda _: self._report(lambda: self.set_placement(_T_from_gizmo(place.position, place.wxyz))))
+            place.on_update(lambda event: self._report(self._gui_place_moved, client=event.client))
             g["place_gizmo"] = place
 
         @srv.scene.on_click()
         def _(event) -> None:
             if g["align"].value:
-                self._report(lambda: self.align_to_surface(event.ray_origin, event.ray_direction) and self._sync_gizmos())
+                self._report(lambda: self.align_to_surface(event.ray_origin, event.ray_direction) and self._sync_gizmos(),
+                             client=event.client)
+
+        @srv.on_client_connect
+        def _(client) -> None:  # a first view that frames the object
+            self._camera_preset(client, "front")
 
         self._refresh_demo_list()
+
+    def _upload_refused(self, client, filename: str, size_bytes: int) -> None:
+        text = (f"{filename[:60]}: {size_bytes / 1e6:.1f} MB is over the {MAX_UPLOAD_BYTES // 2**20} MB upload limit; "
+                "refused before the transfer (nothing was stored)")
+        self._set_status(f"**Error:** {text}")
+        self._notify(client, "Upload refused", text, ok=False)
 
     def _camera_preset(self, client, preset: str) -> None:
         if client is None:
@@ -638,26 +880,70 @@ class Studio:
     def _gui_tcp_moved(self) -> None:
         giz = self._gui["tcp_gizmo"]
         self._show_contact(self.set_tcp(_T_from_gizmo(giz.position, giz.wxyz)))
+        self._sync_pose_fields()
+
+    def _gui_tcp_typed(self, T: np.ndarray) -> None:
+        self._show_contact(self.set_tcp(T))
+        self._sync_gizmos()
+
+    def _gui_place_moved(self) -> None:
+        giz = self._gui["place_gizmo"]
+        self.set_placement(_T_from_gizmo(giz.position, giz.wxyz))
+        self._sync_pose_fields()
 
     def _show_contact(self, depth: float) -> None:
         self._gui["contact"].content = (f"**Penetrating by {depth * 1000:.1f} mm**" if depth > COLLISION_TOL_M
                                         else "no collision")
 
-    def _gui_test_grasp(self) -> None:
+    def _gui_test_grasp(self, client=None) -> None:
+        from lndf.sim.checks import describe_outcome
+
         r = self.test_grasp()
-        self._set_status("**Grasp: success**" if r.success else f"**Grasp failed:** {r.reason}")
+        words = describe_outcome(r)
+        self._set_status("**Grasp: success.** " + words if r.success else f"**Grasp failed:** {words}")
+        self._notify(client, "Grasp: success" if r.success else f"Grasp failed ({r.reason})", words, ok=r.success)
 
-    def _gui_test_place(self) -> None:
+    def _gui_test_place(self, client=None) -> None:
+        from lndf.sim.checks import describe_outcome
+
         r = self.test_place()
-        self._set_status("**Place: success**" if r.success else f"**Place failed:** {r.reason}")
+        words = describe_outcome(r)
+        self._set_status("**Place: success.** " + words if r.success else f"**Place failed:** {words}")
+        self._notify(client, "Place: success" if r.success else f"Place failed ({r.reason})", words, ok=r.success)
 
-    def _gui_preview(self) -> None:
+    def _gui_record(self, client=None) -> None:
+        entry = self.record()
+        self._set_status(f"recorded {entry.demo_id}")
+        self._notify(client, f"Recorded {entry.demo_id}", f"{len(self.session.state.demos)} demos in the session", ok=True)
+
+    def _gui_preview(self, client=None) -> None:
+        from lndf.sim.checks import describe_outcome
+
         g = self._gui
-        out = self.transfer_preview(g["preview_category"].value, int(g["preview_seed"].value))
+        bar = g["preview_progress"]
+        note = client.add_notification("Transfer preview", "starting", loading=True, with_close_button=False) \
+            if client is not None else None
+
+        def progress(fraction: float, what: str) -> None:
+            bar.visible, bar.value = True, 100.0 * fraction
+            self._set_status(f"Transfer preview: {what} ({fraction * 100:.0f} %)")
+            if note is not None:
+                note.body = what
+
+        try:
+            out = self.transfer_preview(g["preview_category"].value, int(g["preview_seed"].value), progress=progress)
+        finally:
+            bar.visible = False
+            if note is not None:
+                note.remove()
         lines = [f"**Transfer** ({out['seconds']:.1f} s): grasp {'ok' if out['grasp'].success else out['grasp'].reason}"]
+        words = [f"Grasp: {describe_outcome(out['grasp'])}"]
         if "place" in out:
             lines.append(f"place {'ok' if out['place'].success else out['place'].reason}")
+            words.append(f"Place: {describe_outcome(out['place'])}")
         self._set_status(", ".join(lines))
+        ok = out["grasp"].success and out.get("place", out["grasp"]).success
+        self._notify(client, f"Transfer to {self.current_object.object_id}", " ".join(words), ok=ok)
 
     def close(self) -> None:
         with self.lock:
@@ -665,6 +951,19 @@ class Studio:
                 self.scene.close()
         if self.server is not None:
             self.server.stop()
+        self.session.close()
+
+
+def _warm_up() -> None:
+    """Import what Record, Export and Transfer need, off the critical path."""
+    try:
+        import lndf.dataset  # noqa: F401
+        import lndf.dataset.export  # noqa: F401
+        import lndf.demos.record  # noqa: F401
+        import lndf.sim.trajectory  # noqa: F401
+        import lndf.transfer.transfer  # noqa: F401
+    except Exception:  # noqa: BLE001 - the action itself will report it
+        log.debug("warm-up import failed", exc_info=True)
 
 
 def _require_free_port(host: str, port: int) -> None:
@@ -691,6 +990,12 @@ def serve(config: StudioConfig) -> Studio:
     if config.port and server.get_port() != config.port:  # viser moves to the next free port by itself
         server.stop()
         _require_free_port(config.host, config.port)
-    studio = Studio(config, server)
+    try:
+        studio = Studio(config, server)
+    except BaseException:
+        server.stop()
+        raise
+    if studio.session.notice:
+        print(f"note: {studio.session.notice}")
     print(f"studio for task {studio.task.name} at http://{config.host}:{server.get_port()}  (session: {studio.session.root})")
     return studio

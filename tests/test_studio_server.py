@@ -150,21 +150,30 @@ def test_demos_can_be_authored_and_exported_for_every_task(tmp_path, task):
     studio.close()
 
 
-def test_transfer_preview_moves_gripper_and_placement_to_the_prediction(tmp_path, monkeypatch):
+def test_transfer_preview_moves_gripper_and_placement_to_the_prediction(tmp_path, monkeypatch, server):
     """Transfer the session's demos to a new object and test the prediction in physics (with the
-    Geom baseline and fewer RANSAC iterations, to keep it quick)."""
+    Geom baseline and fewer RANSAC iterations, to keep it quick). It reports its stages, and the
+    Object panel shows the new object (it once kept showing the old one, and a Record went into
+    the session on an object other than the one on screen)."""
     import lndf.transfer.transfer as transfer_module
     from lndf.transfer.geom import GeomConfig
 
     monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
-    studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"))
+    studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"), server)
     author_valid_demos(studio, 2)
     before = studio.T_world_tcp
-    out = studio.transfer_preview("bottle", 1_000_123, method="geom")
-    assert studio.scene.obj.name == "bottle-1000123"
+    stages = []
+    out = studio.transfer_preview("bottle_handle", 1_000_123, method="geom", progress=lambda f, what: stages.append(f))
+    assert studio.scene.obj.name == "bottle_handle-1000123"
+    assert stages == sorted(stages) and len(stages) >= 5 and stages[-1] == 1.0
+    g = studio._gui
+    assert (g["category"].value, g["seed"].value) == ("bottle_handle", 1_000_123)
+    assert "bottle_handle-1000123" in g["object_name"].content
     assert not np.allclose(studio.T_world_tcp, before), "the gripper moved to the predicted grasp"
     assert out["grasp"].reason and out["place"].reason
     assert np.isfinite(out["grasp_energy"]) and out["seconds"] > 0
+    studio._gui_load_object()  # what the panel shows is what Load object (and so Record) uses
+    assert studio.current_object.object_id == "bottle_handle-1000123"
     studio.close()
 
 
@@ -297,3 +306,93 @@ def test_a_port_in_use_is_refused_not_silently_moved(tmp_path):
     with pytest.raises(LndfError, match="unknown task"):
         serve(StudioConfig(port=port, session=tmp_path / "s", task="teapot"))
     assert not (tmp_path / "s").exists(), "nothing is written for a refused start"
+
+
+def test_bug_a_second_studio_on_a_locked_session_refuses_in_one_line(tmp_path, server):
+    """Two studios on one session both named a demo demo_002 and one episode was orphaned
+    (issue 24, defect 3): the second studio is refused before it serves a page."""
+    import socket
+
+    from studio.app import serve
+    from studio._session import SessionLocked
+
+    first = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"), server)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with pytest.raises(SessionLocked) as refused:
+        serve(StudioConfig(port=port, session=tmp_path, task="bottle_shelf"))
+    assert "\n" not in str(refused.value) and str(tmp_path) in str(refused.value) and "another studio" in str(refused.value)
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", port))  # the refused studio's server was stopped: the port is free again
+    first.close()
+    second = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"))
+    second.close()
+
+
+def test_bug_an_oversize_upload_is_refused_when_it_starts_not_after_the_transfer(tmp_path, server):
+    """A 63 MB upload was refused only after the whole 94 s transfer. The size comes first (in
+    viser's start message): the transfer is dropped then, its parts are thrown away as they
+    arrive, and nothing is written."""
+    import asyncio
+
+    from viser import _messages
+
+    studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"), server)
+    (upload,) = [h for h in server.gui._gui_input_handle_from_uuid.values() if getattr(h, "label", "") == "Upload mesh"]
+    websock = server._websock_server
+    size = MAX_UPLOAD_BYTES + 13 * 2**20
+    start = _messages.FileTransferStartUpload(source_component_uuid=upload._impl.uuid, transfer_uuid="t1",
+                                              filename="scan.stl", mime_type="", part_count=size // 2**19 + 1,
+                                              size_bytes=size)
+    part = _messages.FileTransferPart(source_component_uuid=upload._impl.uuid, transfer_uuid="t1", part_index=0,
+                                      content=b"0" * 2**19)
+    for message in (start, part):
+        asyncio.run_coroutine_threadsafe(websock._handle_incoming_message(-1, message), server._event_loop).result(5)
+    assert "upload limit" in studio.status and "scan.stl" in studio.status and "before the transfer" in studio.status
+    assert server.gui._current_file_upload_states == {}, "nothing of the transfer is kept"
+    assert not (tmp_path / "uploads").exists()
+    small = _messages.FileTransferStartUpload(source_component_uuid=upload._impl.uuid, transfer_uuid="t2",
+                                              filename="can.stl", mime_type="", part_count=1, size_bytes=1000)
+    asyncio.run_coroutine_threadsafe(websock._handle_incoming_message(-1, small), server._event_loop).result(5)
+    assert "t2" in server.gui._current_file_upload_states, "a file within the limit goes through as before"
+    studio.close()
+
+
+def test_bug_a_reloaded_object_is_drawn_with_fresh_scene_nodes(tmp_path, server):
+    """After Load object (mug -> bottle) the bottle was drawn tilted about 10 deg until a page
+    reload: the new view reused the old one's node names, a live viser client keeps a removed
+    node's pose for a node created again under its name, and viser sends no pose that equals
+    its default (the bottle's identity geom frame). Each view now has a root of its own."""
+    studio = Studio(StudioConfig(session=tmp_path, task="mug_rack"), server)
+    old = {h._impl.name for h in studio.view.geom_nodes.values()} | {h._impl.name for h in studio.view.body_frames.values()}
+    studio.new_object("bottle", 1_000_003)
+    new = {h._impl.name for h in studio.view.geom_nodes.values()} | {h._impl.name for h in studio.view.body_frames.values()}
+    assert new and not (old & new)
+    assert not any(name in server.scene._handle_from_node_name for name in old), "the old view is gone"
+    studio.close()
+
+
+def test_bug_snap_roll_on_a_sideways_approach_keeps_the_closing_axis_level(tmp_path):
+    """Snap roll on a sideways approach turned the closing axis vertical (palm 49 mm into the
+    table): from the side the radial direction is nearly the approach, and what is left of it
+    points up. From the side the fingers now close level, across the approach."""
+    studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"))
+    centre = studio.T_world_obj[:3, 3] + [0.0, 0.0, 0.6 * float(studio.scene.obj.mesh.bounds[1, 2])]
+    for tilt_deg, offset in ((0.0, 0.0), (5.0, 0.01), (-20.0, -0.02), (40.0, 0.0)):
+        t = np.radians(tilt_deg)
+        z = np.array([0.0, np.cos(t), -np.sin(t)])  # towards +y, tilted down by tilt_deg
+        y0 = np.array([0.3, 0.2, 0.9])  # a closing axis that starts nearly vertical
+        y0 -= np.dot(y0, z) * z
+        y0 /= np.linalg.norm(y0)
+        T = make_T(np.column_stack([np.cross(y0, z), y0, z]), centre - 0.12 * z + [offset, 0.0, 0.0])
+        studio.set_tcp(T)
+        studio.snap_roll()
+        R = studio.T_world_tcp[:3, :3]
+        assert np.allclose(R[:, 2], z) and np.allclose(R.T @ R, np.eye(3), atol=1e-9)
+        assert abs(R[2, 1]) < 1e-9, f"closing axis {R[:, 1]} at {tilt_deg} deg is not level"
+    top_down = make_T(np.diag([1.0, -1.0, -1.0]), centre + [0.02, 0.0, 0.1])
+    studio.set_tcp(top_down)
+    studio.snap_roll()
+    assert abs(abs(studio.T_world_tcp[0, 1]) - 1.0) < 1e-9, "from above it still closes radially, across the wall"
+    studio.close()

@@ -26,7 +26,7 @@ from lndf.sim.gripper import MAX_OPENING_M
 from lndf.sim.scene import Scene
 
 __all__ = ["GraspCheckConfig", "GraspResult", "PlaceCheckConfig", "PlaceResult", "grasp_check", "place_check", "judge_place",
-           "start_penetration"]
+           "start_penetration", "describe_outcome"]
 
 
 @dataclass(frozen=True)
@@ -257,3 +257,49 @@ def judge_place(scene: Scene, T_target: np.ndarray, res: PlaceResult, cfg: Place
 def _fixture_force(scene: Scene) -> float:
     return float(sum(c.normal_force_n for c in scene.contacts() if {c.kind1, c.kind2} == {"object", "fixture"}))
 
+
+
+def describe_outcome(result: GraspResult | PlaceResult, config: GraspCheckConfig | PlaceCheckConfig | None = None) -> str:
+    """One sentence for a person: what the grasp or place check found and by how much (the
+    reason codes are for programs; this is what the studio shows)."""
+    mm = lambda m: f"{m * 1000:.1f} mm"  # noqa: E731
+    if isinstance(result, GraspResult):
+        cfg = config if isinstance(config, GraspCheckConfig) else GraspCheckConfig()
+        forces = result.pad_force_after_shake_n or result.pad_force_n
+        force_text = ", ".join(f"{side} {forces[side]:.2f} N" for side in ("left", "right") if side in forces)
+        sentences = {
+            "ok": "Grasp holds: both pads kept the object through the lift and shake, and it came free on release.",
+            "start_in_penetration": f"The open gripper starts {mm(result.start_penetration_m)} inside the object "
+                                    f"(at most {mm(cfg.penetration_tol_m)}): move it out or open it wider.",
+            "gripper_in_table": f"The gripper starts {mm(result.start_penetration_m)} inside the table "
+                                f"(at most {mm(cfg.penetration_tol_m)}): raise it or approach from another side.",
+            "no_contact": f"The fingers closed on nothing: no pad touched the object ({force_text}; "
+                          f"{cfg.min_pad_force_n:.1f} N needed). Put the object between the fingers.",
+            "dropped": f"The object was held, then dropped in the lift or shake ({force_text} after it): "
+                       "grasp nearer its centre or across a thicker part.",
+            "one_pad_contact": f"Only one pad touches the object after the shake ({force_text}; "
+                               f"{cfg.min_pad_force_n:.1f} N needed on each): centre the object between the fingers.",
+            "slipped": f"The object slipped {mm(result.slip_m)} and {result.slip_deg:.0f} deg in the hand "
+                       f"(at most {mm(cfg.max_slip_m)} and {cfg.max_slip_deg:.0f} deg): grasp deeper or across the wall.",
+            "not_released": "The object stays stuck between the fingers after they open "
+                            "(trapped, or interpenetrating the pads): grasp where the fingers can let go.",
+        }
+    elif isinstance(result, PlaceResult):
+        cfg = config if isinstance(config, PlaceCheckConfig) else PlaceCheckConfig()
+        sentences = {
+            "ok": f"Placement holds: the object rests on the fixture, {mm(result.displacement_m)} from where it was put.",
+            "start_in_penetration": f"The object starts {mm(result.start_penetration_m)} inside the fixture "
+                                    f"(at most {mm(cfg.penetration_tol_m)}): move the placement out of it.",
+            "no_fixture_contact": "After release the object does not rest on the fixture"
+                                  f" (it moved {mm(result.displacement_m)}): put it on the peg or the plate.",
+            "touches_table": f"After release the object touches the table or the floor (it moved "
+                             f"{mm(result.displacement_m)}): it fell off the fixture.",
+            "moved": f"The object moved {mm(result.displacement_m)} after release (at most "
+                     + (mm(cfg.max_displacement_m) if cfg.max_displacement_m is not None else "50 mm on a shelf, 200 mm on the rack")
+                     + "): put it where it can rest.",
+            "not_upright": f"The object ends {result.upright_angle_deg:.0f} deg from upright "
+                           f"(at most {cfg.upright_tol_deg:.0f} deg): place it standing.",
+        }
+    else:
+        raise ParameterError(f"describe_outcome takes a GraspResult or a PlaceResult, got {type(result).__name__}")
+    return sentences.get(result.reason, f"The check failed: {result.reason}.")
