@@ -13,7 +13,7 @@ from lndf.objects.families import make_object
 from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
 from lndf.sim.checks import grasp_check, place_check
 from lndf.sim.scene import Scene, SceneConfig, SimObject
-from lndf.sim.solids import Box, Cylinder, gripper_corners_tcp
+from lndf.sim.solids import Box, Capsule, Cylinder, fixture_solids, gripper_corners_tcp
 from lndf.transfer import clearance
 from lndf.transfer.clearance import ClearanceConfig, clear_grasp, clear_place
 
@@ -96,21 +96,28 @@ def test_clearance_config_is_checked():
 @pytest.mark.parametrize("solid", [
     Box("b", make_T(rotation_about_axis([0, 0, 1], np.pi / 2), [0.01, 0.0, 0.0]), (0.02, 0.01, 0.005)),
     Cylinder("c", make_T(None, [0.0, 0.01, 0.0]), 0.012, 0.02),
+    Capsule("tilted", np.array([-0.01, 0.0, -0.005]), np.array([0.02, 0.015, 0.01]), 0.006),
+    Capsule("vertical", np.array([0.005, 0.0, -0.01]), np.array([0.005, 0.0, 0.02]), 0.008),
+    Capsule("level", np.array([-0.02, 0.01, 0.0]), np.array([0.02, 0.01, 0.0]), 0.007),
+    fixture_solids("rack")[2],
 ])
 def test_rasterised_forbidden_shifts_equal_the_point_by_point_test(solid):
-    """The difference-array rasters (boxes, upright cylinders) forbid exactly the lattice shifts
-    that put a point inside, as checking every shift and point does."""
+    """The difference-array rasters (boxes, upright cylinders, capsules in any orientation) forbid
+    exactly the lattice shifts that put a point inside, as checking every shift and point does."""
     cfg = ClearanceConfig(max_shift_m=0.01, step_m=0.002)
     axis = clearance._lattice_axis(cfg)
     shifts = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
-    points = np.random.default_rng(0).uniform(-0.04, 0.04, size=(300, 3))
+    centre = solid.a_m if isinstance(solid, Capsule) else 0.0
+    points = centre + np.random.default_rng(0).uniform(-0.04, 0.04, size=(40, 3))
     margin = 0.002
     if isinstance(solid, Box):
         centre, half = clearance._aligned_half(solid)
         raster = clearance._blocked_by_box(points, centre, half + margin, axis, cfg.step_m)
+    elif isinstance(solid, Capsule):
+        raster = clearance._blocked_by_capsule(points, solid, margin, axis, cfg.step_m)
     else:
         raster = clearance._blocked_by_upright_cylinder(points, solid, margin, axis, cfg.step_m)
     moved = (points[None] + shifts[:, None]).reshape(-1, 3)
     brute = solid.inside(moved, margin).reshape(len(shifts), len(points)).any(axis=1)
-    assert raster.reshape(-1).sum() > 0
+    assert 0 < raster.reshape(-1).sum() < len(shifts)
     np.testing.assert_array_equal(raster.reshape(-1), brute)

@@ -25,7 +25,7 @@ import numpy as np
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, transform_points
 from lndf.sim.gripper import MAX_OPENING_M
-from lndf.sim.solids import Box, Cylinder, Solid, fixture_solids, gripper_corners_tcp, gripper_solids_tcp
+from lndf.sim.solids import Box, Capsule, Cylinder, Solid, fixture_solids, gripper_corners_tcp, gripper_solids_tcp
 
 __all__ = ["ClearanceConfig", "Clearance", "clear_grasp", "clear_place"]
 
@@ -130,6 +130,73 @@ def _blocked_by_upright_cylinder(points: np.ndarray, cyl: Cylinder, grow_m: floa
     return diff.cumsum(2)[:, :, :size] > 0
 
 
+def _quadratic_interval(a: np.ndarray | float, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``a t^2 + 2 b t + c <= 0`` (``a > 0``): the interval ``[lo, hi]``, NaN where empty."""
+    disc = b * b - a * c
+    root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+    return (-b - root) / a, (-b + root) / a
+
+
+def _blocked_by_capsule(points: np.ndarray, cap: Capsule, grow_m: float, axis: np.ndarray,
+                        step: float) -> np.ndarray:
+    """As ``_blocked_by_box`` for a capsule in any orientation (the rack's tilted peg). A capsule
+    is convex, so each lattice column (x and y shifts fixed) meets the shifts that bring a point
+    inside in one interval of z shifts: the union of where the line crosses its two end balls and
+    its finite cylinder, solved in closed form; the intervals are summed along z in a difference
+    array."""
+    n, size = len(axis) // 2, len(axis)
+    r = cap.radius_m + grow_m
+    seg = cap.b_m - cap.a_m
+    length = float(np.linalg.norm(seg))
+    u = seg / length
+    # Only the columns whose line passes within the capsule's bounding box in x and y can meet
+    # it. w0: the point shifted by such a column's (x, y), relative to the capsule's first end;
+    # the z shift t moves it along +z.
+    box_lo = np.minimum(cap.a_m[:2], cap.b_m[:2]) - r
+    box_hi = np.maximum(cap.a_m[:2], cap.b_m[:2]) + r
+    qx = points[:, 0, None] + axis[None, :]  # (N, S)
+    qy = points[:, 1, None] + axis[None, :]
+    p, i, j = np.nonzero(((qx >= box_lo[0]) & (qx <= box_hi[0]))[:, :, None]
+                         & ((qy >= box_lo[1]) & (qy <= box_hi[1]))[:, None, :])
+    w0 = np.column_stack([qx[p, i] - cap.a_m[0], qy[p, j] - cap.a_m[1], points[p, 2] - cap.a_m[2]])
+    lo = np.full(len(w0), np.inf)
+    hi = np.full(len(w0), -np.inf)
+
+    def merge(l, h):
+        ok = np.isfinite(l) & np.isfinite(h) & (l <= h)
+        np.minimum(lo, np.where(ok, l, np.inf), out=lo)
+        np.maximum(hi, np.where(ok, h, -np.inf), out=hi)
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for end in (np.zeros(3), seg):  # |w0 - end + t z| <= r
+            w = w0 - end
+            merge(*_quadratic_interval(1.0, w[:, 2], (w * w).sum(-1) - r * r))
+        along = w0 @ u  # position along the axis at t = 0; it moves by u_z per unit t
+        if abs(u[2]) < 1.0 - 1e-12:  # distance to the infinite axis <= r, and 0 <= along <= length
+            l, h = _quadratic_interval(1.0 - u[2] ** 2, w0[:, 2] - along * u[2],
+                                       (w0 * w0).sum(-1) - along ** 2 - r * r)
+        else:  # a vertical capsule: the distance to the axis does not change with t
+            inside = (w0[:, :2] ** 2).sum(-1) <= r * r
+            l, h = np.where(inside, -np.inf, np.nan), np.where(inside, np.inf, np.nan)
+        if abs(u[2]) > 1e-12:
+            ends = np.stack([-along / u[2], (length - along) / u[2]])
+            l, h = np.maximum(l, ends.min(0)), np.minimum(h, ends.max(0))
+        else:
+            within = (along >= 0) & (along <= length)
+            l, h = np.where(within, l, np.nan), np.where(within, h, np.nan)
+        merge(l, h)
+    hit = np.isfinite(lo)
+    i, j = i[hit], j[hit]
+    k_lo = np.maximum(np.ceil(lo[hit] / step - 1e-9), -n - 1).astype(np.int64) + n
+    k_hi = np.minimum(np.floor(hi[hit] / step + 1e-9), n + 1).astype(np.int64) + n
+    k_lo, k_hi = np.maximum(k_lo, 0), np.minimum(k_hi, size - 1)
+    keep = k_lo <= k_hi
+    diff = np.zeros((size, size, size + 1), dtype=np.int64)
+    np.add.at(diff, (i[keep], j[keep], k_lo[keep]), 1)
+    np.add.at(diff, (i[keep], j[keep], k_hi[keep] + 1), -1)
+    return diff.cumsum(2)[:, :, :size] > 0
+
+
 def _upright(solid: Solid) -> bool:
     return isinstance(solid, Cylinder) and np.allclose(np.abs(solid.T_frame_cyl[:3, 2]), [0, 0, 1], atol=1e-9)
 
@@ -198,12 +265,14 @@ def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margi
             free &= ~_blocked_by_box(near[id(solid)], aligned[0], aligned[1] + margin_m, axis, cfg.step_m).reshape(-1)
         elif _upright(solid):
             free &= ~_blocked_by_upright_cylinder(near[id(solid)], solid, margin_m, axis, cfg.step_m).reshape(-1)
+        elif isinstance(solid, Capsule):
+            free &= ~_blocked_by_capsule(near[id(solid)], solid, margin_m, axis, cfg.step_m).reshape(-1)
         else:
             others.append(solid)
     options = np.flatnonzero(free)
     options = options[np.lexsort((shifts[options, 2], shifts[options, 1], shifts[options, 0], norms[options]))]
     if others and len(options):
-        # Other solids (the rack's tilted peg) point by point, shortest shifts first, until one is clear.
+        # Other solids (a tilted box or cylinder) point by point, shortest shifts first, until one is clear.
         first = _first_clear([_thinned(near[id(s)], cfg.step_m) for s in others], others, shifts[options], margin_m)
         options = options[first:first + 1] if first is not None else options[:0]
     if not len(options):
