@@ -121,3 +121,20 @@ def test_rasterised_forbidden_shifts_equal_the_point_by_point_test(solid):
     brute = solid.inside(moved, margin).reshape(len(shifts), len(points)).any(axis=1)
     assert 0 < raster.reshape(-1).sum() < len(shifts)
     np.testing.assert_array_equal(raster.reshape(-1), brute)
+
+
+def test_a_solid_with_no_raster_is_searched_point_by_point():
+    """A tilted box (no fixture has one today; a user-defined fixture may) takes the point-by-point
+    path: the shift found clears every point and no shorter lattice shift does."""
+    tilted = Box("tilted", make_T(rotation_about_axis([1, 1, 0], 0.5), [0.0, 0.0, 0.0]), (0.01, 0.015, 0.01))
+    assert clearance._aligned_half(tilted) is None and not clearance._upright(tilted)
+    cfg = ClearanceConfig(max_shift_m=0.02, step_m=0.002)
+    points = np.random.default_rng(1).uniform(-0.012, 0.012, size=(30, 3))
+    result = clearance._search(points, [tilted], cfg, 0.001)
+    assert result.clear and result.points_before > 0
+    assert not tilted.inside(points + result.shift_m, 0.001).any()
+    axis = clearance._lattice_axis(cfg)
+    shifts = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    shorter = shifts[np.linalg.norm(shifts, axis=1) < result.distance_m - 1e-9]
+    moved = (points[None] + shorter[:, None]).reshape(-1, 3)
+    assert tilted.inside(moved, 0.001).reshape(len(shorter), len(points)).any(axis=1).all()
