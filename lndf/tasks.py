@@ -7,10 +7,7 @@ from dataclasses import dataclass
 
 from lndf.errors import ParameterError
 
-__all__ = ["Task", "TASKS", "TASK_NAMES", "get_task", "GRASP_KINDS", "PLACE_KINDS"]
-
-GRASP_KINDS = ("rim", "neck", "handle")
-PLACE_KINDS = ("rack_hang", "shelf_upright")
+__all__ = ["Task", "TASKS", "TASK_NAMES", "get_task"]
 
 
 @dataclass(frozen=True)

@@ -98,9 +98,6 @@ class Camera:
         """Camera pose with OpenCV axes (+x right, +y down, +z forward)."""
         return self.T_world_cam @ np.diag([1.0, -1.0, -1.0, 1.0])
 
-    def with_size(self, width: int, height: int) -> "Camera":
-        return Camera(self.name, self.T_world_cam, int(width), int(height), self.fovy_deg, self.near_m, self.far_m)
-
     def ray_directions_cam(self) -> np.ndarray:
         """(H*W, 3) unit ray directions in the camera frame, row-major from the top-left pixel
         (read-only, cached per image size and field of view)."""

@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from lndf.errors import ParameterError
 
@@ -30,7 +29,6 @@ __all__ = [
     "MAX_OPENING_M",
     "GripperConfig",
     "add_gripper",
-    "T_hand_tcp",
 ]
 
 TCP_OFFSET_M = 0.1034
@@ -71,12 +69,6 @@ class GripperConfig:
             raise ParameterError(f"grip_force_n must be in [1, 200] N, got {self.grip_force_n}")
         if self.pad_friction <= 0:
             raise ParameterError("pad_friction must be positive")
-
-
-def T_hand_tcp() -> np.ndarray:
-    T = np.eye(4)
-    T[2, 3] = TCP_OFFSET_M
-    return T
 
 
 def add_gripper(spec: mujoco.MjSpec, config: GripperConfig, contype: int, conaffinity: int, group: int = 2) -> None:
