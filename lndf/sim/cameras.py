@@ -461,7 +461,7 @@ def object_cloud_standalone(mesh: trimesh.Trimesh, T_world_obj: np.ndarray, came
     at the object's position (its frame origin) at ``width`` x ``height``. Given cameras keep
     their own sizes. ``backend="auto"`` uses ray casting (see ``resolve_backend``). ``seed`` shuffles the returned points (so any prefix is a uniform random
     subset); ``None`` keeps camera-then-raster order. The MuJoCo model is built once per mesh
-    (an LRU of 16 per thread); each 320x240 camera then costs about 10 ms of ray casting.
+    (an LRU of 16 per thread), so later clouds of the same mesh cost only the ray casting.
     """
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ParameterError("object_cloud_standalone: mesh must be a non-empty trimesh.Trimesh")

@@ -3,13 +3,13 @@ object so that the descriptors there match the demos'.
 
 All ``M`` initialisations are optimised together in one tensor. Two ways to evaluate the field:
 
-- ``field="network"``: the network at every step (what the reference does; 37-55 ms a step for
-  20 x 1000 points with the shipped L-NDF, ``scripts/bench_transfer.py``).
+- ``field="network"``: the network at every step (what the reference does).
 - ``field="cached"`` (default): the descriptor field of the observed cloud is a fixed function of
   position, so it is sampled once on a grid around the cloud and trilinearly interpolated during
   the optimisation (``lndf.transfer.grid_field``); the best few candidates are then refined on the
   true network. The grid pass is one batched forward (no gradients); each step afterwards reads
-  8 grid corners per point as one weighted sum, with an analytic gradient (5-8 ms).
+  8 grid corners per point as one weighted sum, with an analytic gradient, several times cheaper
+  than a network step (``scripts/bench_transfer.py`` measures both).
 
 Either way the network's weights are frozen while it runs, so backward passes compute gradients
 for the poses only.
