@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from lndf.objects.io import UpAxis, Units
+
 
 @dataclass
 class Transfer:
@@ -17,6 +19,11 @@ class Transfer:
     """Task whose demos are transferred."""
     mesh: Path
     """The new object (obj/stl/ply/glb/off); imported like any user mesh (units, up axis, repair)."""
+    units: Units = "auto"
+    """Units of the mesh file; "auto" guesses from its size (m, cm or mm)."""
+    up: UpAxis = "auto"
+    """The mesh file's up axis; "auto" looks for the flat base and the axis of symmetry (the
+    output's "import" says which axis was used and why)."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
     method: Literal["lndf", "ndf", "geom", "elndf"] = "lndf"
@@ -47,7 +54,7 @@ class Transfer:
 
         torch.set_num_threads(WORKER_TORCH_THREADS)  # as an evaluation worker: the same bits on any CPU
         task = get_task(self.task)
-        mesh, report = import_mesh(self.mesh, ImportOptions())
+        mesh, report = import_mesh(self.mesh, ImportOptions(units=self.units, up=self.up))
         require_watertight(mesh, str(self.mesh))
         model = None
         if self.method != "geom":
@@ -62,7 +69,7 @@ class Transfer:
         cloud = scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
         grasp = transferer.grasp(cloud)
         g = grasp_check(scene, T_world_obj, grasp.T_world_tcp)
-        result = {"mesh": str(self.mesh), "units": report.units_used, "up": report.up_used, "cloud_points": len(cloud),
+        result = {"mesh": str(self.mesh), "import": report.to_json(), "cloud_points": len(cloud),
                   "cpu_code_path": _cpu.code_path(WORKER_TORCH_THREADS),
                   "grasp": {"T_world_tcp": grasp.T_world_tcp.round(4).tolist(), "energy": grasp.energy,
                             "seconds": round(grasp.seconds, 2), "success": g.success, "reason": g.reason}}
