@@ -81,7 +81,8 @@ class MujocoSceneView:
             self.geom_nodes[g] = server.scene.add_mesh_simple(
                 f"{root}/body_{b}/geom_{g}", vertices=mesh.vertices.astype(np.float32), faces=mesh.faces.astype(np.uint32),
                 color=color, position=model.geom_pos[g].astype(float), wxyz=model.geom_quat[g].astype(float),
-                flat_shading=False, opacity=float(model.geom_rgba[g, 3]) if model.geom_rgba[g, 3] < 1 else None)
+                flat_shading=False, opacity=float(model.geom_rgba[g, 3]) if model.geom_rgba[g, 3] < 1 else None,
+                cast_shadow=False, receive_shadow=False)
 
     def update(self, data: mujoco.MjData) -> None:
         with self.server.atomic():

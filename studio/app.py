@@ -422,7 +422,7 @@ class Studio:
 
         return simulate_trajectory(self.scene, self.T_world_obj, self.T_world_tcp).qpos
 
-    def _play(self, qpos_frames: np.ndarray, fps: float = 30.0, duration_s: float = 4.0) -> None:
+    def _play(self, qpos_frames: np.ndarray, fps: float = 20.0, duration_s: float = 4.0) -> None:
         """Animate recorded states in the browser from a background thread, on a private copy
         of the model's data (the live scene stays free); a newer playback or any gripper move
         stops it."""
@@ -762,6 +762,9 @@ class Studio:
 
         srv, gui, g = self.server, self.server.gui, self._gui
         srv.scene.set_up_direction("+z")
+        # No shadow maps: each is extra render passes per frame, and a CPU-only browser (software
+        # WebGL) pays for them in every click's round trip.
+        srv.scene.configure_default_lights(enabled=True, cast_shadow=False)
         srv.scene.add_grid("/grid", width=1.2, height=1.2, cell_size=0.05, plane="xy", position=(0, 0, 0.0005))
         g["guide"] = gui.add_markdown(task_guidance(self.task))
         g["status"] = gui.add_markdown("ready")
@@ -955,13 +958,15 @@ class Studio:
 
 
 def _warm_up() -> None:
-    """Import what Record, Export and Transfer need, off the critical path."""
+    """Import what Record, Export and Transfer need (lerobot brings torch and datasets: 5-10 s on
+    a loaded 2-core machine, which the first Record of a process used to pay), off the critical
+    path, while the user is still posing the gripper."""
     try:
-        import lndf.dataset  # noqa: F401
         import lndf.dataset.export  # noqa: F401
         import lndf.demos.record  # noqa: F401
         import lndf.sim.trajectory  # noqa: F401
         import lndf.transfer.transfer  # noqa: F401
+        from lerobot.datasets import dataset_writer, lerobot_dataset  # noqa: F401
     except Exception:  # noqa: BLE001 - the action itself will report it
         log.debug("warm-up import failed", exc_info=True)
 

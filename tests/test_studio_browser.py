@@ -194,3 +194,63 @@ def test_author_on_an_uploaded_mesh_and_on_a_handle_attached_in_the_page(tmp_pat
         rebuilt = demo.object.mesh()
         rebuilt.apply_scale(demo.object.scale)
         assert np.array_equal(rebuilt.vertices, simulated[demo.object.object_id].vertices)
+
+
+def test_guidance_typed_pose_notifications_panel_and_an_oversize_upload_in_the_page(tmp_path, monkeypatch):
+    """The page says what the task asks; a typed TCP position moves the gripper on the server;
+    Test grasp's outcome is a notification that a pose change clears; the Object panel shows
+    the object a transfer (or any load) put in the scene; an upload over the limit is refused
+    when it starts (the limit is lowered to 1 MB here so the file stays small)."""
+    from playwright.sync_api import sync_playwright
+
+    import studio.app as app_module
+
+    monkeypatch.setattr(app_module, "MAX_UPLOAD_BYTES", 2**20)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    app = Studio(StudioConfig(session=tmp_path / "session", task="mug_rack"), server)
+    big = tmp_path / "big_scan.stl"
+    with open(big, "wb") as f:
+        f.truncate(3 * 2**20)
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                         args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                                               "--disable-background-networking", "--disable-component-update",
+                                               "--disable-sync"])
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.set_default_timeout(120_000)  # software WebGL on a loaded 2-core machine is slow to settle
+            page.goto(f"http://127.0.0.1:{server.get_port()}")
+            page.get_by_role("button", name="Test grasp", exact=True).wait_for()
+            page.get_by_text("Task mug_rack:").wait_for()
+            page.get_by_text("hangs on the rack peg").wait_for()
+
+            x_field = page.locator(f"[id='{page.locator('label', has_text='Position (m)').first.get_attribute('for')}']")
+            x_field.fill("0.031")
+            x_field.press("Enter")
+            _wait(lambda: abs(app.T_world_tcp[0, 3] - 0.031) < 1e-9, timeout_s=60, what="the typed x", studio=app)
+
+            notes = page.locator(".mantine-Notification-title")
+            _click(page, "Test grasp")
+            notes.filter(has_text="Grasp").first.wait_for()
+            x_field.fill("0.032")
+            x_field.press("Enter")
+            notes.filter(has_text="Grasp").first.wait_for(state="detached")
+            assert abs(app.T_world_tcp[0, 3] - 0.032) < 1e-9
+
+            app.new_object("bottle", 1_000_003)  # what a transfer preview does to the scene
+            page.get_by_text("In the scene: bottle-1000003").wait_for()
+            assert page.locator(f"[id='{page.locator('label', has_text='Seed').first.get_attribute('for')}']"
+                                ).input_value() == "1000003"
+
+            with page.expect_file_chooser() as chooser:
+                _click(page, "Upload mesh")
+            t0 = time.time()
+            chooser.value.set_files(str(big))
+            notes.filter(has_text="Upload refused").first.wait_for()
+            refused_s = time.time() - t0
+            assert "upload limit" in app.status and "big_scan.stl" in app.status
+            assert not (app.session.root / "uploads").exists() or not any((app.session.root / "uploads").iterdir())
+            print(f"oversize upload refused {refused_s:.1f} s after the file was chosen")
+            browser.close()
+    finally:
+        app.close()
