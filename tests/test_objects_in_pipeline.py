@@ -59,3 +59,21 @@ def test_generate_on_a_folder_of_meshes_ships_and_rebuilds_each_mesh(tmp_path, b
     rebuilt = ref.mesh()
     assert np.abs(shipped.vertices - rebuilt.vertices).max() < 1e-6
     assert rebuilt.is_watertight and demo.trajectory.success
+
+    # The user's file is gone (a downloaded dataset, a moved folder): the dataset still re-exports,
+    # video included, from the mesh it ships.
+    from lndf.dataset import export_demos
+
+    source = Path(ref.mesh_file)
+    hidden = source.with_name(source.name + ".away")
+    source.rename(hidden)
+    try:
+        (demo,) = load_demos(tmp_path / "gen")
+        again = export_demos([demo], tmp_path / "again", repo_id="tester/again", cameras=["wrist"],
+                             image_size=(32, 24), progress=False)
+        (back,) = load_demos(again)
+        copy = trimesh.load(again / back.object.shipped_mesh, force="mesh", process=False)
+        np.testing.assert_array_equal(copy.vertices, shipped.vertices)
+        np.testing.assert_array_equal(back.trajectory.qpos, demo.trajectory.qpos)
+    finally:
+        hidden.rename(source)

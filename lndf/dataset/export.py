@@ -340,7 +340,7 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
         rel = layout.mesh_file(str(demo.object_ref.get("object_id") or f"object_{index:06d}"))
         if not (root / rel).exists():
             (root / rel).parent.mkdir(parents=True, exist_ok=True)
-            object_mesh(demo.object_ref).export(root / rel)
+            object_mesh(demo.object_ref, dataset_dir=demo.source_dir).export(root / rel)
         rows.append(_side_row(demo, index, uid, rel))
         bar.update(len(demo.trajectory))
     bar.close()

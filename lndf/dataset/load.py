@@ -109,7 +109,7 @@ def load_demos(dataset_dir: str | os.PathLike, episodes: list[int] | None = None
             cloud_world=np.asarray(row["cloud_world"], dtype=np.float64).reshape(-1, 3), cameras=cams,
             T_world_tcp_grasp=_T(row["T_world_tcp_grasp"]), T_world_obj_place=_T(row["T_world_obj_place"]),
             T_world_fixture=_T(row["T_world_fixture"]), grasp_check=rec["grasp_check"],
-            place_check=rec["place_check"], trajectory=traj, info=rec["info"],
+            place_check=rec["place_check"], trajectory=traj, info=rec["info"], source_dir=folder,
         ))
     return demos
 

@@ -57,7 +57,7 @@ def render_episode(demo: Demo, camera_names: list[str], width: int, height: int,
     if unknown:
         raise DatasetError(f"demo ({demo.task}, {demo.object_ref.get('object_id')}) has no camera "
                            f"{', '.join(unknown)}; its cameras are {', '.join(by_name)}")
-    mesh = object_mesh(demo.object_ref).copy()
+    mesh = object_mesh(demo.object_ref, dataset_dir=demo.source_dir).copy()
     scale = float(demo.object_ref.get("scale", 1.0))
     mesh.apply_scale(scale)
     sim_obj = SimObject(str(demo.object_ref.get("object_id", "object")), mesh, [mesh.convex_hull])

@@ -8,6 +8,7 @@ On disk it is an episode of a LeRobot v3.0 dataset (``lndf.dataset.export_demos`
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,9 @@ class Demo:
     place_check: dict[str, Any] | None
     trajectory: Trajectory
     info: dict[str, Any] = field(default_factory=dict)
+    source_dir: Path | None = field(default=None, compare=False, repr=False)
+    """The dataset folder ``load_demos`` read this demo from (not stored): its shipped mesh
+    stands in for a mesh file that is gone, so a loaded dataset can always be re-exported."""
 
     @property
     def object(self):
