@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-time (and idempotent) set-up: system packages, the Python 3.12 virtual environment in
-# .venv, and this project installed into it in editable mode with its test and policy extras.
+# .venv, and this project installed into it in editable mode with its test, policy and cluster
+# (Ray) extras.
 # Re-running is cheap: it reinstalls only when pyproject.toml changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -67,6 +68,6 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "setup: installing lndf-studio and its dependencies into .venv (first time: a few minutes)"
   # (pip's warnings about find-links folders of this machine's pip config are noise: hidden)
   .venv/bin/python -m pip install -q --upgrade pip 2> >(grep -v "^WARNING: Location 'file:" >&2) >/dev/null
-  .venv/bin/python -m pip install -q -e '.[test,policy]' 2> >(grep -v "^WARNING: Location 'file:" >&2)
+  .venv/bin/python -m pip install -q -e '.[test,policy,cluster]' 2> >(grep -v "^WARNING: Location 'file:" >&2)
   echo "$want" > "$stamp"
 fi
