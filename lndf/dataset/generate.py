@@ -3,7 +3,9 @@ demos to new objects, synthesise each episode's full trajectory in physics, keep
 succeed, and write them as one LeRobot dataset.
 
 Each attempt is a pure function of (task, test class, pose kind, seed, attempt index) and the
-encoded demos, so attempts run in worker processes and the same seed gives the same dataset.
+encoded demos, so attempts run in worker processes (a local pool, or Ray tasks with
+``backend=RayBackend(...)``) and the same seed gives the same dataset: the first ``count``
+successful attempts in attempt order, whichever finished first.
 """
 
 from __future__ import annotations
@@ -11,9 +13,12 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from lndf.errors import ParameterError
+from lndf.errors import LndfError, ParameterError
+
+if TYPE_CHECKING:
+    from lndf.evaluation._ray_backend import RayBackend
 
 __all__ = ["GenerateConfig", "GenerateReport", "generate_dataset", "attempt_episode"]
 
@@ -42,6 +47,17 @@ class GenerateConfig:
     clearance: bool = True
     """Move each transferred pose out of collision with the observed cloud and the fixture
     before it is tried (``lndf.transfer.clearance``): more of the attempts succeed."""
+
+    def validate(self) -> None:
+        from lndf.evaluation.runner import EvalConfig
+
+        if self.count < 1:
+            raise ParameterError(f"count must be >= 1, got {self.count}")
+        EvalConfig(self.task, self.method, self.pose, self.count, self.out, test_class=self.test_class,
+                   objects_dir=self.objects_dir, demos=self.demos, checkpoint=self.checkpoint, workers=self.workers,
+                   seed=self.seed).validate()
+        if Path(self.out).exists() and not self.overwrite:
+            raise ParameterError(f"{self.out} exists; choose another --out or pass --overwrite")
 
 
 @dataclass
@@ -99,32 +115,51 @@ def _init(task: str, method: str, demos: str | None, checkpoint: str | None, see
     _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed, clearance)
 
 
-def _attempt(args):
+def _guarded_attempt(transferer, args):
+    """An attempt; one that raises is an outcome ("error: ..."), not the end of the run."""
     task, test_class, pose, seed, index, objects_dir = args
-    from lndf.errors import LndfError
-
     try:
-        return index, *attempt_episode(task, test_class, pose, seed, index, _WORKER["transferer"], objects_dir)
+        return index, *attempt_episode(task, test_class, pose, seed, index, transferer, objects_dir)
     except LndfError as exc:
         return index, None, f"error: {exc}"
+    except Exception as exc:
+        return index, None, f"error: {type(exc).__name__}: {exc}"
 
 
-def generate_dataset(cfg: GenerateConfig, progress: bool = True) -> GenerateReport:
-    """Transfer until ``cfg.count`` successful episodes (or ``max_attempts``), then write them."""
+def _attempt(args):
+    return _guarded_attempt(_WORKER["transferer"], args)
+
+
+def _remote_attempt(ctx: dict, args):
+    """An attempt as a Ray task: ``ctx`` is ``shared_context``'s, fetched once per worker."""
+    from lndf.evaluation.runner import remote_transferer
+
+    return _guarded_attempt(remote_transferer(ctx), args)
+
+
+def _in_attempt_order(results):
+    """``(index, result)`` pairs in any order -> the same pairs in index order (the local pool's)."""
+    waiting: dict[int, Any] = {}
+    following = 0
+    for index, result in results:
+        waiting[index] = result
+        while following in waiting:
+            yield following, waiting.pop(following)
+            following += 1
+
+
+def generate_dataset(cfg: GenerateConfig, progress: bool = True, backend: RayBackend | None = None) -> GenerateReport:
+    """Transfer until ``cfg.count`` successful episodes (or ``max_attempts``), then write them.
+    With ``backend`` (an entered ``RayBackend``) each attempt is a Ray task; the episodes
+    come back to this process, which alone writes the dataset."""
     from collections import Counter
 
     from tqdm import tqdm
 
     from lndf.dataset import export_demos
-    from lndf.evaluation.runner import EvalConfig, load_task_demos
+    from lndf.evaluation.runner import load_task_demos
 
-    if cfg.count < 1:
-        raise ParameterError(f"count must be >= 1, got {cfg.count}")
-    EvalConfig(cfg.task, cfg.method, cfg.pose, cfg.count, cfg.out, test_class=cfg.test_class,
-               objects_dir=cfg.objects_dir, demos=cfg.demos, checkpoint=cfg.checkpoint, workers=cfg.workers,
-               seed=cfg.seed).validate()
-    if Path(cfg.out).exists() and not cfg.overwrite:
-        raise ParameterError(f"{cfg.out} exists; choose another --out or pass --overwrite")
+    cfg.validate()
     max_attempts = cfg.max_attempts or 4 * cfg.count
     load_task_demos(cfg.task, cfg.demos)  # generate default demos once, before the workers start
     init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
@@ -149,7 +184,18 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True) -> GenerateRepo
             if len(kept) >= cfg.count:
                 return
 
-    if cfg.workers <= 1:
+    if backend is not None:
+        from lndf.evaluation._ray_backend import Failure
+        from lndf.evaluation.runner import shared_context
+
+        shared = backend.share(shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed, cfg.clearance))
+        results = backend.map(_remote_attempt, ((shared, job) for job in jobs))
+        try:
+            consume((i, None, f"error: {r.reason}") if isinstance(r, Failure) else r
+                    for i, r in _in_attempt_order(results))
+        finally:
+            results.close()  # enough kept: the attempts still out are cancelled
+    elif cfg.workers <= 1:
         _init(*init)
         consume(_attempt(j) for j in jobs)
     else:

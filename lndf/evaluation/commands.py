@@ -35,7 +35,7 @@ class Eval:
     trials: int = 50
     """Trials per column."""
     workers: int = 2
-    """Worker processes."""
+    """Worker processes (the local backend)."""
     seed: int = 0
     """Seed for objects, poses, scales and the optimiser; every method sees the same trials."""
     demos: Path | None = None
@@ -57,18 +57,27 @@ class Eval:
     """With --suite: pose kinds to run."""
     report_only: bool = False
     """With --suite: run nothing; gather the finished trials under --out into the tables and plot."""
+    backend: Literal["local", "ray"] = "local"
+    """Where trials run: local worker processes, or Ray tasks (one a trial; the extra
+    lndf-studio[cluster]; docs/cluster.md)."""
+    address: str | None = None
+    """With --backend ray: the cluster, auto (the one `ray start` runs on this machine),
+    HOST:PORT or ray://HOST:PORT; default: start a local Ray with this machine's CPUs."""
 
     def run(self) -> int:
         from lndf.errors import ParameterError
         from lndf.evaluation.paper import COLUMNS, render_table
-        from lndf.evaluation.runner import EvalConfig, evaluate, evaluate_many, gather, plot_table1
+        from lndf.evaluation.runner import EvalConfig, evaluate, evaluate_many, gather, open_backend, plot_table1
 
         if self.suite is None:
             if self.task is None:
                 raise ParameterError("give --task (or --suite table1)")
-            summary = evaluate(EvalConfig(self.task, self.method, self.pose, self.trials, self.out, self.test_class,
-                                          self.objects, self.demos, self.checkpoint, self.workers, self.seed,
-                                          split=self.split, clearance=self.clearance))
+            cfg = EvalConfig(self.task, self.method, self.pose, self.trials, self.out, self.test_class, self.objects,
+                             self.demos, self.checkpoint, self.workers, self.seed, split=self.split,
+                             clearance=self.clearance)
+            cfg.validate()  # before a cluster starts
+            with open_backend(self.backend, self.address) as backend:
+                summary = evaluate(cfg, backend=backend)
             print(json.dumps(summary))
             return 0
         cfgs = [EvalConfig(task, method, pose, self.trials, self.out / pose / method / f"{task}__{cls}", cls,
@@ -78,7 +87,10 @@ class Eval:
         if self.report_only:
             summaries = [s for s in map(gather, cfgs) if s is not None]
         else:
-            summaries = evaluate_many(cfgs, self.workers)
+            for cfg in cfgs:
+                cfg.validate()  # before a cluster starts
+            with open_backend(self.backend, self.address) as backend:
+                summaries = evaluate_many(cfgs, self.workers, backend=backend)
         if not summaries:
             raise ParameterError(f"{self.out}: no finished trials to report")
         table = render_table(summaries, poses=self.poses, methods=self.methods)

@@ -1,4 +1,5 @@
-"""Batch transfer evaluation: trials in worker processes, resumable JSONL, summary, Table I.
+"""Batch transfer evaluation: trials in worker processes (a local pool, or Ray tasks with
+``backend=RayBackend(...)``), resumable JSONL, summary, Table I.
 
     out/trials.jsonl   one record per trial (appended as trials finish; a rerun skips them)
     out/summary.json   trials and grasp / place / overall success fractions, failure reasons
@@ -16,15 +17,20 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from lndf import _cpu
 from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import paper_value, render_table
 from lndf.evaluation.trial import TrialSpec, run_trial
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from lndf.evaluation._ray_backend import RayBackend
+
 __all__ = ["EvalConfig", "evaluate", "evaluate_many", "gather", "load_task_demos", "make_transferer", "plot_table1",
-           "read_records", "summarise", "write_report"]
+           "open_backend", "read_records", "remote_transferer", "shared_context", "summarise", "write_report"]
 
 
 @dataclass(frozen=True)
@@ -110,11 +116,13 @@ WORKER_TORCH_THREADS = 1
 """torch threads per worker process; part of a column's CPU code path."""
 
 
-def make_transferer(task: str, method: str, demos: str | Path | None = None, checkpoint: str | Path | None = None,
-                    seed: int = 0, clearance: bool = False):
+def make_transferer(task: str, method: str, demos: str | Path | Sequence | None = None,
+                    checkpoint: str | Path | bytes | None = None, seed: int = 0, clearance: bool = False):
     """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
-    unless given), collision clearance on or off, single-threaded torch (one per worker
-    process; Geom's Open3D threads are ``GeomConfig.threads``, also one)."""
+    unless given; ``demos`` may be the loaded demos and ``checkpoint`` the file's bytes, as a
+    Ray worker gets them from the object store), collision clearance on or off,
+    single-threaded torch (one per worker process; Geom's Open3D threads are
+    ``GeomConfig.threads``, also one)."""
     import torch
 
     from lndf.transfer.clearance import ClearanceConfig
@@ -125,9 +133,55 @@ def make_transferer(task: str, method: str, demos: str | Path | None = None, che
     if method in FIELD_METHODS:
         from lndf.model import load_model
 
-        model = load_model(checkpoint, kind=method)
-    return Transferer(task, load_task_demos(task, None if demos is None else Path(demos)), method, model, seed=seed,
-                      clearance=ClearanceConfig(enabled=clearance))
+        model = _model_from_bytes(checkpoint) if isinstance(checkpoint, bytes) else load_model(checkpoint, kind=method)
+    if not isinstance(demos, (list, tuple)):
+        demos = load_task_demos(task, None if demos is None else Path(demos))
+    return Transferer(task, demos, method, model, seed=seed, clearance=ClearanceConfig(enabled=clearance))
+
+
+def _model_from_bytes(data: bytes):
+    """The network of a checkpoint file's bytes (checked by ``read_checkpoint`` on the driver)."""
+    import io
+
+    import torch
+
+    from lndf.model import build_model
+
+    payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    model = build_model(payload["model_kind"], payload["model_config"])
+    model.load_state_dict(payload["state_dict"])
+    return model.eval()
+
+
+def shared_context(task: str, method: str, demos: Path | None, checkpoint: Path | None, seed: int,
+                   clearance: bool) -> dict:
+    """What a remote worker needs to build a transferer without the driver's files: the loaded
+    demos, the checkpoint's bytes (checked here), and the functions that build the transferer
+    and run a trial (looked up now, so a replaced ``make_transferer`` travels too)."""
+    from lndf.transfer.transfer import FIELD_METHODS
+
+    data = None
+    if method in FIELD_METHODS:
+        from lndf.model import default_checkpoint_path, read_checkpoint
+
+        path = Path(checkpoint) if checkpoint is not None else default_checkpoint_path(method)
+        read_checkpoint(path)
+        data = path.read_bytes()
+    return {"build": make_transferer, "run": run_trial,
+            "args": (task, method, load_task_demos(task, demos), data, seed, clearance)}
+
+
+def remote_transferer(ctx: dict):
+    """The transferer of a shared context, built on a worker's first task and kept with it; a
+    transferer that cannot be built stops the run (``TaskSetupError``)."""
+    if "transferer" not in ctx:
+        from lndf.evaluation._ray_backend import TaskSetupError
+
+        try:
+            ctx["transferer"] = ctx["build"](*ctx["args"])
+        except LndfError as exc:
+            raise TaskSetupError(str(exc)) from None
+    return ctx["transferer"]
 
 
 TransfererKey = tuple  # make_transferer's arguments: (task, method, demos, checkpoint, seed, clearance)
@@ -135,17 +189,34 @@ _WORKER_TRANSFERERS: dict[TransfererKey, Any] = {}
 """A worker process's transferers, built on first use: one pool serves every column of a suite."""
 
 
+def _error_record(spec: TrialSpec, reason: str) -> dict:
+    return {"trial": spec.trial, "error": reason, "grasp": {"success": False, "reason": "error"}, "overall": False}
+
+
+def _guarded_trial(run, spec: TrialSpec, transferer) -> dict:
+    """``run(spec, transferer)``; a trial that raises is recorded as an error with its reason
+    (an input error's message; otherwise the exception's type and message), not the end of a run."""
+    try:
+        return run(spec, transferer)
+    except LndfError as exc:
+        return _error_record(spec, str(exc))
+    except Exception as exc:
+        return _error_record(spec, f"{type(exc).__name__}: {exc}")
+
+
 def _run_spec(transferers: dict, key: TransfererKey, spec: TrialSpec) -> dict:
     if key not in transferers:
         transferers[key] = make_transferer(*key)
-    try:
-        return run_trial(spec, transferers[key])
-    except LndfError as exc:
-        return {"trial": spec.trial, "error": str(exc), "grasp": {"success": False, "reason": "error"}, "overall": False}
+    return _guarded_trial(run_trial, spec, transferers[key])
 
 
 def _worker_trial(key: TransfererKey, spec: TrialSpec) -> dict:
     return _run_spec(_WORKER_TRANSFERERS, key, spec)
+
+
+def _remote_trial(ctx: dict, spec: TrialSpec) -> dict:
+    """A trial as a Ray task (``lndf.evaluation._ray_backend``): ``ctx`` is ``shared_context``'s."""
+    return _guarded_trial(ctx["run"], spec, remote_transferer(ctx))
 
 
 def read_records(path: Path) -> dict[int, dict]:
@@ -359,15 +430,17 @@ def _transferer_key(cfg: EvalConfig) -> TransfererKey:
             None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance)
 
 
-def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -> list[dict]:
-    """Run (or resume) several evaluations through one pool of ``workers`` processes; returns
-    their summaries in order. Trials go out round-robin (trial 0 of every column, then trial 1,
-    ...), so an interrupted run leaves the columns evenly grown, and no worker idles at the end
-    of a column while another finishes it. A column's report is written when its last trial
-    lands."""
+def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True,
+                  backend: RayBackend | None = None) -> list[dict]:
+    """Run (or resume) several evaluations through one pool of ``workers`` processes, or as Ray
+    tasks on ``backend`` (an entered ``RayBackend``; ``workers`` is then unused); returns their
+    summaries in order. Trials go out round-robin (trial 0 of every column, then trial 1, ...),
+    so an interrupted run leaves the columns evenly grown, and no worker idles at the end of a
+    column while another finishes it. Records land here only, as they finish, whichever the
+    backend. A column's report is written when its last trial lands."""
     from tqdm import tqdm
 
-    if workers < 1:
+    if workers < 1 and backend is None:
         raise ParameterError("workers must be >= 1")
     checked = [_prepare(cfg) for cfg in cfgs]  # every config is checked before any trial runs
     prepared = [(done, todo) for done, todo, _ in checked]
@@ -387,8 +460,11 @@ def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -
         bar = tqdm(total=finished + len(jobs), initial=finished, unit="trial", disable=not progress,
                    desc=label(cfgs[0]) if len(cfgs) == 1 else f"{len(cfgs)} columns")
         logs = [open(Path(cfg.out) / "trials.jsonl", "a") for cfg in cfgs]
+        errors = Counter()
         try:
             def land(c: int, record: dict) -> None:
+                if "error" in record:
+                    errors[record["error"]] += 1
                 logs[c].write(json.dumps(record) + "\n")
                 logs[c].flush()
                 prepared[c][0][record["trial"]] = record
@@ -398,7 +474,20 @@ def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -
                 bar.set_postfix_str(label(cfgs[c]), refresh=False)
                 bar.update(1)
 
-            if workers == 1:
+            if backend is not None:
+                contexts: dict[TransfererKey, Any] = {}  # one per transferer, put into the object store once
+                calls = []
+                for c, spec in jobs:
+                    key = _transferer_key(cfgs[c])
+                    if key not in contexts:
+                        cfg = cfgs[c]
+                        contexts[key] = backend.share(shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint,
+                                                                     cfg.seed, cfg.clearance))
+                    calls.append((contexts[key], spec))
+                for i, result in backend.map(_remote_trial, calls):
+                    c, spec = jobs[i]
+                    land(c, result if isinstance(result, dict) else _error_record(spec, result.reason))
+            elif workers == 1:
                 transferers: dict = {}
                 for c, spec in jobs:
                     land(c, _run_spec(transferers, _transferer_key(cfgs[c]), spec))
@@ -415,6 +504,10 @@ def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True) -
             for log in logs:
                 log.close()
             bar.close()
+            if errors:
+                reason, n = errors.most_common(1)[0]
+                print(f"lndf: note: {sum(errors.values())} trial(s) raised and are recorded as errors (the records' "
+                      f"'error'); most often ({n}x): {reason[:200]}", file=sys.stderr)
     return [summaries[c] if c in summaries else write_report(cfg, _finished(cfg, prepared[c][0]))
             for c, cfg in enumerate(cfgs)]
 
@@ -423,6 +516,23 @@ def _finished(cfg: EvalConfig, done: dict[int, dict]) -> list[dict]:
     return [done[i] for i in sorted(done) if i < cfg.trials]
 
 
-def evaluate(cfg: EvalConfig, progress: bool = True) -> dict:
-    """Run (or resume) the evaluation described by ``cfg``; returns the summary."""
-    return evaluate_many([cfg], cfg.workers, progress)[0]
+def open_backend(kind: str, address: str | None = None):
+    """``with open_backend(kind, address) as backend:`` gives None for "local" (the process pool)
+    or an entered ``RayBackend`` for "ray" (the cluster at ``address``, or a local Ray)."""
+    import contextlib
+
+    if kind == "local":
+        if address is not None:
+            raise ParameterError(f"--address {address} is for --backend ray: add --backend ray or leave --address out")
+        return contextlib.nullcontext(None)
+    if kind != "ray":
+        raise ParameterError(f"unknown backend {kind!r}; choose local or ray")
+    from lndf.evaluation._ray_backend import RayBackend
+
+    return RayBackend(address)
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True, backend: RayBackend | None = None) -> dict:
+    """Run (or resume) the evaluation described by ``cfg`` (on ``backend``'s Ray cluster if
+    given); returns the summary."""
+    return evaluate_many([cfg], cfg.workers, progress, backend)[0]
