@@ -43,8 +43,8 @@ __all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_
 class PoseOptimizerConfig:
     """Settings of the pose optimiser. Defaults: L-NDF's with a coarse start
     (the 10 best of 2000 random poses instead of 20 random ones) and 200 instead of 500 steps,
-    which measured better success in a fifth of the time (docs/evaluation.md); ``reference()``
-    is the reference's loop."""
+    which measured better success in less time (docs/evaluation.md has the figures);
+    ``reference()`` is the reference's loop."""
 
     n_init: int = 10
     """Initialisations optimised in parallel (the reference: 20 random ones for L-NDF)."""
