@@ -5,10 +5,11 @@ frame update only moves body frames (a dozen messages), never re-sends geometry.
 per geom and can be overridden per body (collision feedback).
 
 Every view lives under a root node of its own (``/sim/0``, ``/sim/1``, ...), so a rebuilt scene
-never reuses a node name of the one it replaces: a viser client keeps the pose of a removed node
-when a node of the same name is created again, and viser sends no pose equal to its default —
-so a bottle's mesh, whose geom frame is the identity, was drawn with the tilt of the mug's
-(a mug's inertial frame is tilted by its handle) until the page was reloaded.
+never reuses a node name of the one it replaces. With reused names, a playback frame of the old
+scene still in flight (the grasp check's lift and shake) reached the new scene's node of the
+same name, and the new node never sent its own pose, because viser sends no pose equal to the
+handle's default (identity, origin): after Load object a bottle stayed drawn tilted and lifted
+until the page was reloaded.
 """
 
 from __future__ import annotations

@@ -673,6 +673,7 @@ class Studio:
                 pass
 
     def _rebuild_view(self) -> None:
+        self._playback_token += 1  # stop a playback of the old scene before its nodes go
         if self.view is not None:
             self.view.remove()
         self.view = MujocoSceneView(self.server, self.scene.model, groups=(0, 1, 2))

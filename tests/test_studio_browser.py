@@ -254,3 +254,48 @@ def test_guidance_typed_pose_notifications_panel_and_an_oversize_upload_in_the_p
             browser.close()
     finally:
         app.close()
+
+
+def _client_poses(page, names: list[str]) -> list:
+    """Local pose (w, x, y, z, px, py, pz) of each named scene node as the page's three.js holds it."""
+    return page.evaluate("""(names) => names.map((n) => {
+        const o = window.__viserMutable && window.__viserMutable.nodeRefFromName[n];
+        return o ? [o.quaternion.w, o.quaternion.x, o.quaternion.y, o.quaternion.z,
+                    o.position.x, o.position.y, o.position.z] : null; })""", names)
+
+
+def test_bug_an_object_loaded_during_a_playback_is_drawn_where_the_model_says(studio, page):
+    """After Load object (mug -> bottle) the bottle was drawn tilted about 10 deg (and lifted)
+    until a page reload: a playback frame of the old scene (the grasp check's lift and shake)
+    still in flight reached the new scene's node of the same name, and the new node never
+    re-sent its pose, which equals viser's default. Here that late frame (the object tilted by
+    10 deg and lifted by 5 cm) is sent right after each load, as the race sent it in about 1 load
+    in 5 during a playback; the page's own scene must show the new object's body and meshes where
+    the model puts them."""
+    page.get_by_role("button", name="Test grasp", exact=True).wait_for(timeout=60_000)
+    page.wait_for_timeout(1500)
+
+    def page_matches_model() -> bool:
+        m, d, view = studio.scene.model, studio.scene.data, studio.view
+        body = studio.scene.object_body
+        geoms = [g for g in view.geom_nodes if m.geom_bodyid[g] == body]
+        expected = [np.r_[d.xquat[body], d.xpos[body]]] + [np.r_[m.geom_quat[g], m.geom_pos[g]] for g in geoms]
+        poses = _client_poses(page, [view.body_frames[body]._impl.name] + [view.geom_nodes[g]._impl.name for g in geoms])
+        return all(p is not None and (np.abs(np.asarray(p) - e).max() < 1e-4 or np.abs(np.r_[-np.asarray(p[:4]), p[4:]] - e).max() < 1e-4)
+                   for p, e in zip(poses, expected))
+
+    import mujoco
+
+    for category, seed in (("bottle", 1_000_003), ("mug", 1_000_001)):
+        old_view, old_scene = studio.view, studio.scene
+        late = mujoco.MjData(old_scene.model)  # the playback's frame: the object lifted 5 cm and tilted 10 deg
+        late.qpos[:] = old_scene.data.qpos
+        adr = old_scene.model.jnt_qposadr[old_scene.model.body_jntadr[old_scene.object_body]]
+        late.qpos[adr + 2] += 0.05
+        late.qpos[adr + 3:adr + 7] = [np.cos(np.radians(5.0)), np.sin(np.radians(5.0)), 0.0, 0.0]
+        mujoco.mj_kinematics(old_scene.model, late)
+        studio.new_object(category, seed)  # what Load object does
+        old_view.update(late)  # the frame that was in flight when the scene was swapped
+        _wait(page_matches_model, timeout_s=60, what=f"the {category} drawn where the model says", studio=studio)
+        page.wait_for_timeout(1500)  # the late frame has landed by now
+        assert page_matches_model(), f"the {category} is drawn with the old scene's pose"

@@ -361,9 +361,10 @@ def test_bug_an_oversize_upload_is_refused_when_it_starts_not_after_the_transfer
 
 def test_bug_a_reloaded_object_is_drawn_with_fresh_scene_nodes(tmp_path, server):
     """After Load object (mug -> bottle) the bottle was drawn tilted about 10 deg until a page
-    reload: the new view reused the old one's node names, a live viser client keeps a removed
-    node's pose for a node created again under its name, and viser sends no pose that equals
-    its default (the bottle's identity geom frame). Each view now has a root of its own."""
+    reload: the new view reused the old one's node names, so a playback frame of the old scene
+    still in flight landed on the new nodes, which never re-sent their own pose (viser sends no
+    pose equal to a handle's default). Each view now has a root of its own (the page-level
+    check is in test_studio_browser.py)."""
     studio = Studio(StudioConfig(session=tmp_path, task="mug_rack"), server)
     old = {h._impl.name for h in studio.view.geom_nodes.values()} | {h._impl.name for h in studio.view.body_frames.values()}
     studio.new_object("bottle", 1_000_003)
