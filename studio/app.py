@@ -763,8 +763,11 @@ class Studio:
 
         srv, gui, g = self.server, self.server.gui, self._gui
         srv.scene.set_up_direction("+z")
-        # No shadow maps: each is extra render passes per frame, and a CPU-only browser (software
-        # WebGL) pays for them in every click's round trip.
+        # No image-based lighting and no shadow maps: in a CPU-only browser (software WebGL) the
+        # environment map made every frame so dear that the idle page (viser renders a frame a
+        # second, and a settle window after each update) kept a core busy and each click waited
+        # seconds for it; without, the idle page takes about a sixth of a core.
+        srv.scene.configure_environment_map(None)
         srv.scene.configure_default_lights(enabled=True, cast_shadow=False)
         srv.scene.add_grid("/grid", width=1.2, height=1.2, cell_size=0.05, plane="xy", position=(0, 0, 0.0005))
         g["guide"] = gui.add_markdown(task_guidance(self.task))
