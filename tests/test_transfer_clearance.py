@@ -130,7 +130,7 @@ def test_a_solid_with_no_raster_is_searched_point_by_point():
     assert clearance._aligned_half(tilted) is None and not clearance._upright(tilted)
     cfg = ClearanceConfig(max_shift_m=0.02, step_m=0.002)
     points = np.random.default_rng(1).uniform(-0.012, 0.012, size=(30, 3))
-    result = clearance._search(points, [tilted], cfg, 0.001)
+    result = clearance._search(points, [tilted], cfg, [0.001])
     assert result.clear and result.points_before > 0
     assert not tilted.inside(points + result.shift_m, 0.001).any()
     axis = clearance._lattice_axis(cfg)

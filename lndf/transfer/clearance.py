@@ -42,13 +42,17 @@ class ClearanceConfig:
     """Cloud points closer than this to the fixture count as inside. Larger than the grasp's:
     the cameras do not see the underside the object stood on, and an object released a few
     millimetres high simply settles."""
+    peg_margin_m: float = 0.002
+    """The same for the rack's peg, which a hung mug's handle is meant to touch: with the
+    place margin there, clearance pushed a correctly hung mug's handle off the peg
+    (docs/evaluation.md)."""
     max_shift_m: float = 0.03
     """Longest translation tried."""
     step_m: float = 0.002
     """Lattice spacing of the translations tried."""
 
     def validate(self) -> "ClearanceConfig":
-        margins_ok = min(self.grasp_margin_m, self.place_margin_m) >= 0
+        margins_ok = min(self.grasp_margin_m, self.place_margin_m, self.peg_margin_m) >= 0
         if not margins_ok or not self.max_shift_m > 0 or not 0 < self.step_m <= self.max_shift_m:
             raise ParameterError("clearance needs margins >= 0 and 0 < step_m <= max_shift_m")
         if self.max_shift_m / self.step_m > 40:
@@ -201,14 +205,14 @@ def _upright(solid: Solid) -> bool:
     return isinstance(solid, Cylinder) and np.allclose(np.abs(solid.T_frame_cyl[:3, 2]), [0, 0, 1], atol=1e-9)
 
 
-def _first_clear(points: np.ndarray, solids: list[Solid], shifts: np.ndarray, margin_m: float,
+def _first_clear(points: np.ndarray, solids: list[Solid], shifts: np.ndarray, margins_m: list[float],
                  batch: int = 256) -> int | None:
     """Index of the first of ``shifts`` (tried in order) that puts no point inside any of
-    ``solids``, point by point; None if none does."""
+    ``solids`` (each grown by its margin), point by point; None if none does."""
     for i in range(0, len(shifts), batch):
         part = shifts[i:i + batch]
         hit = np.zeros(len(part), dtype=bool)
-        for solid, pts in zip(solids, points):
+        for solid, pts, margin_m in zip(solids, points, margins_m):
             if len(pts):
                 moved = (pts[None, :, :] + part[:, None, :]).reshape(-1, 3)
                 hit |= solid.inside(moved, margin_m).reshape(len(part), len(pts)).any(axis=1)
@@ -232,14 +236,16 @@ def _thinned(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return points[np.sort(first)]
 
 
-def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margin_m: float, allowed=None) -> Clearance:
+def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margins_m: list[float],
+            allowed=None) -> Clearance:
     """The shortest lattice shift of ``points`` (the points move, not the solids) that leaves no
-    point inside a solid (grown by the margin) and that ``allowed`` (shifts (K, 3) -> (K,) bool)
-    accepts; no shift if none does."""
-    reach = cfg.max_shift_m + margin_m
+    point inside a solid (each grown by its margin in ``margins_m``) and that ``allowed``
+    (shifts (K, 3) -> (K,) bool) accepts; no shift if none does."""
+    margin = dict(zip(map(id, solids), margins_m, strict=True))
     near, before, stuck = {}, 0, False
     for solid in solids:
-        pts = _near(points, solid.corners(), reach)
+        margin_m = margin[id(solid)]
+        pts = _near(points, solid.corners(), cfg.max_shift_m + margin_m)
         sd = solid.signed_distance(pts)
         before += int(solid.inside(pts, margin_m).sum())
         # A distance changes by at most the shift: a point deeper than the longest shift stays
@@ -260,7 +266,7 @@ def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margi
         free &= allowed(shifts)
     others = []
     for solid in solids:
-        aligned = _aligned_half(solid)
+        aligned, margin_m = _aligned_half(solid), margin[id(solid)]
         if aligned is not None:
             free &= ~_blocked_by_box(near[id(solid)], aligned[0], aligned[1] + margin_m, axis, cfg.step_m).reshape(-1)
         elif _upright(solid):
@@ -273,7 +279,8 @@ def _search(points: np.ndarray, solids: list[Solid], cfg: ClearanceConfig, margi
     options = options[np.lexsort((shifts[options, 2], shifts[options, 1], shifts[options, 0], norms[options]))]
     if others and len(options):
         # Other solids (a tilted box or cylinder) point by point, shortest shifts first, until one is clear.
-        first = _first_clear([_thinned(near[id(s)], cfg.step_m) for s in others], others, shifts[options], margin_m)
+        first = _first_clear([_thinned(near[id(s)], cfg.step_m) for s in others], others, shifts[options],
+                             [margin[id(s)] for s in others])
         options = options[first:first + 1] if first is not None else options[:0]
     if not len(options):
         return Clearance(np.zeros(3), before, before, False)
@@ -300,7 +307,7 @@ def clear_grasp(cloud_world: np.ndarray, T_world_tcp: np.ndarray, config: Cleara
         def allowed(shifts_points: np.ndarray) -> np.ndarray:  # gripper shifted by -shift
             return (corner_z[None, :] - (shifts_points @ R[2])[:, None]).min(axis=1) >= table_top_z_m
 
-    result = _search(cloud_tcp, solids, cfg, cfg.grasp_margin_m, allowed)
+    result = _search(cloud_tcp, solids, cfg, [cfg.grasp_margin_m] * len(solids), allowed)
     shift_tcp = -result.shift_m
     return T_world_tcp @ make_T(None, shift_tcp), Clearance(shift_tcp, result.points_before, result.points_after,
                                                             result.clear)
@@ -316,6 +323,7 @@ def clear_place(cloud_world: np.ndarray, T_world_motion: np.ndarray, fixture: st
     moved = transform_points(T_world_motion, np.asarray(cloud_world, dtype=np.float64))
     if not solids:
         return T_world_motion, Clearance(np.zeros(3), 0, 0, True)
-    result = _search(moved, solids, cfg, cfg.place_margin_m)
+    margins = [cfg.peg_margin_m if s.name == "rack_peg" else cfg.place_margin_m for s in solids]
+    result = _search(moved, solids, cfg, margins)
     return make_T(None, result.shift_m) @ T_world_motion, result
 
