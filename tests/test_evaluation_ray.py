@@ -23,7 +23,7 @@ from lndf.evaluation.runner import EvalConfig, evaluate, evaluate_many, read_rec
 
 ray = pytest.importorskip("ray", reason="the cluster extra (scripts/setup.sh installs it)")
 
-from lndf.evaluation._ray_backend import RayBackend, TaskSetupError  # noqa: E402
+from lndf.evaluation._ray_backend import RayBackend, Shared, TaskSetupError  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -120,6 +120,15 @@ def test_a_transferer_that_cannot_be_built_stops_the_run(tmp_path, ray_cluster, 
     with RayBackend() as backend, pytest.raises(TaskSetupError, match="wrong task"):
         evaluate(cfg, progress=False, backend=backend)
     assert read_records(tmp_path / "ev" / "trials.jsonl") == {}
+
+
+def test_a_worker_on_another_cpu_code_path_stops_the_run(ray_cluster):
+    with RayBackend() as backend:
+        ref, code_path = backend.share("value").box
+        elsewhere = Shared((ref, dict(code_path, torch="AVX512")))  # as a node with AVX-512 kernels would report
+        with pytest.raises(TaskSetupError, match="runs CPU code path .*torch AVX512"):
+            list(backend.map(lambda value, arg: arg, [(elsewhere, 0)]))
+        assert list(backend.map(lambda value, arg: (value, arg), [(Shared((ref, code_path)), 1)])) == [(0, ("value", 1))]
 
 
 DRIVER = """

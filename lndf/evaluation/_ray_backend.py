@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -31,6 +32,10 @@ _ADDRESS = re.compile(r"^(auto|(ray://)?[A-Za-z0-9._\-]+:\d{1,5})$")
 
 TORCH_THREADS = 1
 """torch threads in a task (the local pool's ``WORKER_TORCH_THREADS``); part of the code path."""
+
+
+WINDOW_REFRESH_S = 10.0
+"""How often ``RayBackend.map`` reads the cluster's CPUs again (an autoscaled cluster grows)."""
 
 
 class TaskSetupError(LndfError):
@@ -162,17 +167,20 @@ class RayBackend:
     def map(self, fn: Callable[[Any, Any], Any], calls: Iterable[tuple[Shared, Any]]) -> Iterator[tuple[int, Any]]:
         """Run ``fn(shared, arg)`` for each ``(shared, arg)`` of ``calls`` as a Ray task; yield
         ``(index in calls, result or Failure)`` as tasks finish. At most ``in_flight`` tasks (default:
-        twice the cluster's CPUs) are out at once, taken from ``calls`` in order, so a lazy
-        ``calls`` is read only as far as it is run; closing the iterator cancels the rest."""
+        twice the cluster's CPUs, read again every ``WINDOW_REFRESH_S`` as nodes join or leave)
+        are out at once, taken from ``calls`` in order, so a lazy ``calls`` is read only as far as
+        it is run; closing the iterator cancels the rest."""
         ray = self._ray
         if ray is None:
             raise RuntimeError("RayBackend.map outside `with RayBackend() as backend:`")
         task = ray.remote(_run).options(num_cpus=1, max_retries=self.max_retries, retry_exceptions=False)
-        window = self.in_flight or 2 * self.cpus
+        window, sized = self.in_flight or 2 * self.cpus, time.monotonic()
         source = iter(enumerate(calls))
         pending: dict[Any, int] = {}
         try:
             while True:
+                if self.in_flight is None and time.monotonic() - sized > WINDOW_REFRESH_S:
+                    window, sized = 2 * self.cpus, time.monotonic()
                 for i, (shared, arg) in source:
                     pending[task.remote(fn, shared.box, arg)] = i
                     if len(pending) >= window:
