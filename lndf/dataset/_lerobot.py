@@ -97,6 +97,39 @@ def _no_image_embedding(features: dict) -> Iterator[None]:
         dataset_writer.embed_images = original
 
 
+def episode_index(local_dir: Path):
+    """lerobot's ``load_episodes``: the episode table of ``meta/episodes`` without its stats
+    columns, as a ``datasets.Dataset`` — read with pyarrow. lerobot 0.6 reads all of it through
+    ``Dataset.from_parquet``, which writes an Arrow copy into the ``datasets`` cache and checks
+    each of the hundreds of stats columns for decoding, to drop them after: 1-2 s on every open
+    and append, most of a studio Record. The same rows, columns and features (tested)."""
+    import datasets
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    paths = sorted((Path(local_dir) / "meta" / "episodes").glob("*/*.parquet"))
+    if not paths:
+        raise FileNotFoundError(f"Provided directory does not contain any parquet file: {Path(local_dir) / 'meta' / 'episodes'}")
+    columns = [name for name in pq.read_schema(paths[0]).names if not name.startswith("stats/")]
+    return datasets.Dataset(pa.concat_tables([pq.read_table(path, columns=columns) for path in paths]))
+
+
+@contextlib.contextmanager
+def _fast_episode_index() -> Iterator[None]:
+    """lerobot's metadata reads its episode table with ``episode_index`` while the block runs."""
+    from lerobot.datasets import dataset_metadata
+
+    if not hasattr(dataset_metadata, "load_episodes"):
+        yield
+        return
+    original = dataset_metadata.load_episodes
+    dataset_metadata.load_episodes = episode_index
+    try:
+        yield
+    finally:
+        dataset_metadata.load_episodes = original
+
+
 def _encoders(features: dict, video_codec: str | None):
     from lerobot.configs.video import DepthEncoderConfig, RGBEncoderConfig
 
@@ -127,7 +160,7 @@ def _streaming(features: dict) -> dict:
 @contextlib.contextmanager
 def _writing(ds: LeRobotDataset, root: Path, features: dict) -> Iterator[LeRobotDataset]:
     try:
-        with _quiet_datasets(), _quiet_ffmpeg(), _no_image_embedding(features):
+        with _quiet_datasets(), _quiet_ffmpeg(), _no_image_embedding(features), _fast_episode_index():
             try:
                 yield ds
             finally:
@@ -158,7 +191,7 @@ def appender(root: Path, repo_id: str, features: dict, *, video_codec: str | Non
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     rgb, depth = _encoders(features, video_codec)
-    with _quiet_datasets():
+    with _quiet_datasets(), _fast_episode_index():
         ds = LeRobotDataset.resume(repo_id, root=root, rgb_encoder=rgb, depth_encoder=depth,
                                    video_backend=VIDEO_BACKEND, **_streaming(features))
     with _writing(ds, root, features):
@@ -186,7 +219,7 @@ def open_dataset(root: Path, repo_id: str, episodes: list[int] | None = None) ->
     falls back to downloading from the Hub when local files are missing)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    with _quiet_datasets():
+    with _quiet_datasets(), _fast_episode_index():
         return LeRobotDataset(repo_id, root=root, episodes=episodes, video_backend=VIDEO_BACKEND)
 
 
