@@ -8,12 +8,25 @@ go in docs/studio.md.
 
 The valid poses come from a child process (the oracle's landmark grasps, found by recording on a
 scratch session), so this process's first Record is a real first Record.
+
+With ``--authoring``: how long authoring five valid demos a task takes through the page alone,
+a scripted user who touches nothing but the page's controls. For each task the user types the
+first demo's grasp (and placement) into the *Position* and *Roll/pitch/yaw* fields, runs Test
+grasp (Test place) and Record; for each further demo types a new seed, Load object, *Suggest
+from demos (L-NDF)*, reads the suggestion's notification and Records it when both checks hold,
+else tries the next seed. The clock runs from opening the page to the fifth "Recorded"
+notification. The first pose is one the oracle found (in a child process), standing in for the
+gizmo work a person does once: the figure is the page's and the machine's part of a session,
+not a person's thinking time.
+
+    .venv/bin/python scripts/bench_studio.py --authoring [--tasks mug_rack ...] [--demos 5]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import statistics
 import subprocess
@@ -29,7 +42,9 @@ import lndf  # noqa: E402, F401  (before numpy: pins the CPU code paths)
 import numpy as np  # noqa: E402
 import viser  # noqa: E402
 
+from lndf.tasks import TASK_NAMES, get_task  # noqa: E402
 from studio import Studio, StudioConfig  # noqa: E402
+from studio.app import rpy_deg_from_matrix  # noqa: E402
 
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]
@@ -41,17 +56,20 @@ sys.path.insert(0, {root!r})
 import lndf
 from studio import Studio, StudioConfig
 from tests.test_studio_server import author_valid_demos
-scratch = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task="mug_rack"))
+scratch = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task={task!r}))
 combos = author_valid_demos(scratch, {count})
 scratch.close()
-print(json.dumps([[g.tolist(), p.tolist()] for g, p in combos]))
+print(json.dumps([[g.tolist(), None if p is None else p.tolist()] for g, p in combos]))
 """
+FIRST_OBJECT_SEED = 1_000_001
+"""The object ``author_valid_demos`` finds the poses on."""
 
 
-def valid_poses(count: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    out = subprocess.run([sys.executable, "-c", FIND_POSES.format(root=str(ROOT), count=count)], check=True,
+def valid_poses(count: int, task: str = "mug_rack") -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """``count`` recordable (grasp, placement) pairs on the task's object ``FIRST_OBJECT_SEED``."""
+    out = subprocess.run([sys.executable, "-c", FIND_POSES.format(root=str(ROOT), count=count, task=task)], check=True,
                          capture_output=True, text=True).stdout
-    return [(np.asarray(g), np.asarray(p)) for g, p in json.loads(out.strip().splitlines()[-1])]
+    return [(np.asarray(g), None if p is None else np.asarray(p)) for g, p in json.loads(out.strip().splitlines()[-1])]
 
 
 def wait_for(locator, timeout_s: float = 120.0) -> None:
@@ -94,14 +112,109 @@ def browser_round_trips(studio: Studio, combos, repeats: int) -> dict[str, list[
     return out
 
 
+def _vector_inputs(page, label: str, nth: int):
+    """The three inputs of the ``nth`` vector field labelled ``label`` (viser ids only the first)."""
+    first_id = page.locator("label", has_text=label).nth(nth).get_attribute("for")
+    return page.locator(f"[id='{first_id}']").locator("xpath=ancestor::div[count(.//input)=3][1]//input")
+
+
+def _type_pose(page, nth: int, T: np.ndarray) -> None:
+    """Type a pose into the ``nth`` Position / Roll-pitch-yaw pair (0: gripper, 1: placement)."""
+    for label, values in (("Position (m)", T[:3, 3]), ("Roll/pitch/yaw (deg)", rpy_deg_from_matrix(T[:3, :3]))):
+        fields = _vector_inputs(page, label, nth)
+        for k in range(3):
+            fields.nth(k).fill(f"{values[k]:.6f}")
+            fields.nth(k).press("Enter")
+
+
+def author(task_name: str, demos: int, seeds: range) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    task = get_task(task_name)
+    (grasp, place), = valid_poses(1, task_name)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    studio = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task=task_name), server)
+    times, tried = [], 0
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=shutil.which("chromium"), headless=True, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.set_default_timeout(180_000)
+            notes = page.locator(".mantine-Notification-root")
+
+            def click(name: str) -> None:
+                page.get_by_role("button", name=name, exact=True).click()
+
+            def wait_note(title: str) -> str:
+                """The text of the notification titled ``title``; an error notification stops the run."""
+                note = notes.filter(has_text=re.compile(f"{re.escape(title)}|Not done|Internal error")).last
+                note.wait_for()
+                text = note.inner_text()
+                if title not in text:
+                    raise RuntimeError(f"{task_name}: waiting for {title!r}, the page said: {text}")
+                return text
+
+            t0 = time.perf_counter()
+            page.goto(f"http://127.0.0.1:{server.get_port()}")
+            page.get_by_role("button", name="Test grasp", exact=True).wait_for()
+            seed_field = page.locator(f"[id='{page.locator('label', has_text='Seed').first.get_attribute('for')}']")
+
+            def load(seed: int) -> None:
+                seed_field.fill(str(seed))
+                seed_field.press("Enter")
+                click("Load object")
+                page.get_by_text(f"In the scene: {task.demo_category}-{seed}").wait_for()
+
+            load(FIRST_OBJECT_SEED)
+            _type_pose(page, 0, grasp)
+            click("Test grasp")
+            wait_note("Grasp")
+            if place is not None:
+                _type_pose(page, 1, place)
+                click("Test place")
+                wait_note("Place")
+            click("Record")
+            wait_note("Recorded demo_000")
+            times.append(time.perf_counter() - t0)
+            for seed in seeds:
+                if len(times) == demos:
+                    break
+                tried += 1
+                load(seed)
+                click("Suggest from demos (L-NDF)")
+                text = wait_note(f"Suggestion on {task.demo_category}-{seed}")
+                if "Grasp holds" not in text or (task.has_place and "Placement holds" not in text):
+                    continue
+                click("Record")
+                wait_note(f"Recorded demo_{len(times):03d}")
+                times.append(time.perf_counter() - t0)
+            browser.close()
+    finally:
+        studio.close()
+    return {"task": task_name, "demos": len(times), "suggestions": tried, "total_s": times[-1] if times else None,
+            "first_s": times[0] if times else None}
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--authoring", action="store_true", help="time authoring --demos valid demos a task instead")
+    parser.add_argument("--tasks", nargs="+", default=list(TASK_NAMES), choices=TASK_NAMES, help="with --authoring")
+    parser.add_argument("--demos", type=int, default=5, help="with --authoring")
+    parser.add_argument("--first-seed", type=int, default=1_000_020, help="with --authoring: objects suggested on")
     args = parser.parse_args()
+    if args.authoring:
+        print("| task | valid demos | suggestions tried | first demo | all demos |")
+        print("|---|---|---|---|---|")
+        for task in args.tasks:
+            r = author(task, args.demos, range(args.first_seed, args.first_seed + 4 * args.demos))
+            print(f"| {r['task']} | {r['demos']} | {r['suggestions']} | {r['first_s']:.0f} s | {r['total_s']:.0f} s |",
+                  flush=True)
+        return
     combos = valid_poses(args.repeats + 1)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     studio = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task="mug_rack"), server)
-    studio.new_object("mug", 1_000_001)
+    studio.new_object("mug", FIRST_OBJECT_SEED)
     browser = browser_round_trips(studio, combos[: args.repeats], args.repeats) if shutil.which("chromium") else {}
 
     grasp, place = combos[-1]

@@ -130,6 +130,8 @@ class Studio:
         self._notes: list = []
         """Outcome notifications on the pages (each in the tab that asked); cleared when a pose changes."""
         self.placement_penetration_m = 0.0
+        self._transfer_cache: tuple | None = None
+        """((method, content hashes of the recorded demos), Transferer) of the last suggestion."""
         try:
             if server is not None:
                 self._build_gui()
@@ -582,31 +584,25 @@ class Studio:
         cameras = "all" if self.config.export_video else ()
         return Path(export_demos(demos, out, repo_id=repo_id, cameras=cameras, overwrite=True))
 
-    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf",
-                         progress=None) -> dict:
-        """Load a new object, transfer the session's demos to it, put the gripper and the
-        placement where the transfer says, and test both in simulation. ``progress(fraction,
-        what)`` is told each stage (L-NDF takes a minute or more on a CPU). The Object panel
-        shows the new object from the moment it is loaded: a Record goes to the object on screen."""
-        from lndf.transfer.transfer import Transferer
-
+    def suggest(self, method: str = "lndf", progress=None) -> dict:
+        """Propose the grasp (and the placement) on the object in the scene from the demos already
+        recorded in the session (before the first, the task's shipped demos), with the transfer
+        the evaluation uses, and test both in simulation: the user accepts (Record) or adjusts
+        them. The encoded demos are kept between calls until the session's demos change, so a
+        suggestion after the first costs the transfer only. ``progress(fraction, what)`` is
+        told each stage."""
         report = progress or (lambda fraction, what: None)
-        demos = self.session.load_demos()
-        if not demos:
-            raise SessionError("record at least one demo before previewing a transfer")
-        report(0.05, f"loading {category} {seed}")
-        self.new_object(category, seed, scale)
         with self.lock:
             from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
 
-            report(0.15, "observing the new object with the four cameras")
+            report(0.1, "observing the object with the four cameras")
             self.scene.reset(self.T_world_obj)
             cloud = self.scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
-            report(0.25, f"loading {method} and {len(demos)} demos")
-            transferer = Transferer(self.task.name, demos, method=method)
-            report(0.35, "transferring the grasp")
+            report(0.2, f"loading {method} and the demos")
+            transferer, source = self._transferer(method)
+            report(0.3, f"transferring the grasp of {source}")
             grasp = transferer.grasp(cloud)
-            out = {"grasp_energy": grasp.energy, "seconds": grasp.seconds}
+            out = {"grasp_energy": grasp.energy, "seconds": grasp.seconds, "demos": source}
             self.set_tcp(grasp.T_world_tcp)
             report(0.6, "testing the grasp")
             out["grasp"] = self.test_grasp()
@@ -620,6 +616,34 @@ class Studio:
             self._sync_gizmos()
         report(1.0, "done")
         return out
+
+    def _transferer(self, method: str):
+        """The session's demos encoded for ``method`` (with none recorded yet, the task's 10
+        shipped demos, as ``lndf eval`` uses), rebuilt only when the recorded demos change.
+        Returns (transferer, what the demos are, in words)."""
+        from lndf.evaluation.runner import load_task_demos
+        from lndf.transfer.transfer import Transferer
+
+        uids = tuple(entry.uid for entry in self.session.state.demos)
+        key = (method, uids)
+        if self._transfer_cache is None or self._transfer_cache[0] != key:
+            demos = self.session.load_demos() if uids else load_task_demos(self.task.name)
+            n = f"{len(demos)} demo{'s' * (len(demos) != 1)}"
+            source = f"the session's {n}" if uids else f"the {n} shipped with the task"
+            self._transfer_cache = (key, Transferer(self.task.name, demos, method=method), source)
+        return self._transfer_cache[1], self._transfer_cache[2]
+
+    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf",
+                         progress=None) -> dict:
+        """Load a new object and ``suggest`` the grasp and placement on it (from the session's
+        demos, or the task's shipped ones before the first is recorded). ``progress(fraction,
+        what)`` is told each stage (L-NDF takes a minute or more on a CPU the first time). The
+        Object panel shows the new object from the moment it is loaded: a Record goes to the
+        object on screen."""
+        report = progress or (lambda fraction, what: None)
+        report(0.05, f"loading {category} {seed}")
+        self.new_object(category, seed, scale)
+        return self.suggest(method, progress=lambda fraction, what: report(0.1 + 0.9 * fraction, what))
 
     def push(self, repo_id: str, name: str = "dataset", private: bool = False) -> str:
         """Publish the exported dataset ``export/<name>`` to the Hugging Face Hub. The token
@@ -746,8 +770,10 @@ class Studio:
 
     def _pose_fields(self, prefix: str, on_change) -> None:
         g, gui = self._gui, self.server.gui
-        g[f"{prefix}_xyz"] = gui.add_vector3("Position (m)", (0.0, 0.0, 0.0), step=0.001)
-        g[f"{prefix}_rpy"] = gui.add_vector3("Roll/pitch/yaw (deg)", (0.0, 0.0, 0.0), step=1.0)
+        # The step sets what the fields show and accept (viser rounds typed numbers to it): 0.1 mm
+        # and 0.1 deg, as 1 mm and 1 deg put a typed placement millimetres into the rack.
+        g[f"{prefix}_xyz"] = gui.add_vector3("Position (m)", (0.0, 0.0, 0.0), step=0.0001)
+        g[f"{prefix}_rpy"] = gui.add_vector3("Roll/pitch/yaw (deg)", (0.0, 0.0, 0.0), step=0.1)
 
         def changed(event) -> None:
             if self._syncing:
@@ -772,6 +798,7 @@ class Studio:
         srv.scene.add_grid("/grid", width=1.2, height=1.2, cell_size=0.05, plane="xy", position=(0, 0, 0.0005))
         g["guide"] = gui.add_markdown(task_guidance(self.task))
         g["status"] = gui.add_markdown("ready")
+        g["preview_progress"] = gui.add_progress_bar(0.0, visible=False, animated=True)  # suggestions and previews
         with gui.add_folder("View"):
             for preset in ("front", "side", "top", "gripper"):
                 self._button(f"Camera: {preset}", lambda client, p=preset: self._camera_preset(client, p))
@@ -807,6 +834,9 @@ class Studio:
             self._button("Redo move", lambda client: self._set_status(f"redid the {self.redo_move() or 'nothing'} move"))
         with gui.add_folder("Grasp"):
             self._button("Test grasp", self._gui_test_grasp)
+            self._button("Suggest from demos (L-NDF)", self._gui_suggest,
+                         hint="the grasp and placement the demos give on this object (the session's, "
+                              "else the task's shipped ones), to accept or adjust")
         if self.task.has_place:
             with gui.add_folder("Placement"):
                 self._pose_fields("place", lambda T: self.set_placement(T))
@@ -833,7 +863,6 @@ class Studio:
             g["preview_category"] = gui.add_dropdown("New object class", CATEGORIES, initial_value="bowl_handle")
             g["preview_seed"] = gui.add_number("New object seed", initial_value=1_000_100, min=0, step=1)
             self._button("Transfer demos (L-NDF)", self._gui_preview)
-            g["preview_progress"] = gui.add_progress_bar(0.0, visible=False, animated=True)
 
         tcp = srv.scene.add_transform_controls("/gizmo/tcp", scale=0.12, depth_test=False)
         tcp.on_update(lambda event: self._report(self._gui_tcp_moved, client=event.client))
@@ -924,33 +953,42 @@ class Studio:
         self._notify(client, f"Recorded {entry.demo_id}", f"{len(self.session.state.demos)} demos in the session", ok=True)
 
     def _gui_preview(self, client=None) -> None:
+        g = self._gui
+        self._gui_transfer(client, "Transfer preview", lambda progress: self.transfer_preview(
+            g["preview_category"].value, int(g["preview_seed"].value), progress=progress))
+
+    def _gui_suggest(self, client=None) -> None:
+        self._gui_transfer(client, "Suggestion", lambda progress: self.suggest(progress=progress))
+
+    def _gui_transfer(self, client, title: str, run) -> None:
+        """Run a transfer (``run(progress)``: ``suggest`` or ``transfer_preview``) with its stages
+        on the progress bar and in a notification, then its outcome in words."""
         from lndf.sim.checks import describe_outcome
 
-        g = self._gui
-        bar = g["preview_progress"]
-        note = client.add_notification("Transfer preview", "starting", loading=True, with_close_button=False) \
+        bar = self._gui["preview_progress"]
+        note = client.add_notification(title, "starting", loading=True, with_close_button=False) \
             if client is not None else None
 
         def progress(fraction: float, what: str) -> None:
             bar.visible, bar.value = True, 100.0 * fraction
-            self._set_status(f"Transfer preview: {what} ({fraction * 100:.0f} %)")
+            self._set_status(f"{title}: {what} ({fraction * 100:.0f} %)")
             if note is not None:
                 note.body = what
 
         try:
-            out = self.transfer_preview(g["preview_category"].value, int(g["preview_seed"].value), progress=progress)
+            out = run(progress)
         finally:
             bar.visible = False
             if note is not None:
                 note.remove()
-        lines = [f"**Transfer** ({out['seconds']:.1f} s): grasp {'ok' if out['grasp'].success else out['grasp'].reason}"]
+        lines = [f"**{title}** from {out['demos']} ({out['seconds']:.1f} s): grasp {'ok' if out['grasp'].success else out['grasp'].reason}"]
         words = [f"Grasp: {describe_outcome(out['grasp'])}"]
         if "place" in out:
             lines.append(f"place {'ok' if out['place'].success else out['place'].reason}")
             words.append(f"Place: {describe_outcome(out['place'])}")
-        self._set_status(", ".join(lines))
+        self._set_status(", ".join(lines) + " - Record to keep it, or adjust it first")
         ok = out["grasp"].success and out.get("place", out["grasp"]).success
-        self._notify(client, f"Transfer to {self.current_object.object_id}", " ".join(words), ok=ok)
+        self._notify(client, f"{title} on {self.current_object.object_id}", " ".join(words), ok=ok)
 
     def close(self) -> None:
         with self.lock:

@@ -132,3 +132,41 @@ def test_check_outcomes_are_sentences_with_the_amount():
             assert not sentence.startswith("The check failed") and "_" not in sentence and sentence.endswith("."), sentence
     with pytest.raises(Exception, match="GraspResult or a PlaceResult"):
         describe_outcome("no_contact")
+
+
+def test_suggest_proposes_the_grasp_and_placement_the_demos_give(tmp_path, server, monkeypatch):
+    """Suggest transfers demos (L-NDF) to the object in the scene, moves the gripper and the
+    placement there and tests both: before the first demo the task's shipped demos propose it,
+    after it the session's own. The demos are encoded once and again only when the recorded ones
+    change."""
+    import lndf.transfer.transfer as transfer_module
+    from tests.test_studio_server import author_valid_demos
+
+    built = []
+    real = transfer_module.Transferer
+    monkeypatch.setattr(transfer_module, "Transferer", lambda task, demos, **k: built.append(len(demos)) or real(task, demos, **k))
+    studio = Studio(StudioConfig(session=tmp_path, task="mug_rack"), server)
+    before_tcp, before_place = studio.T_world_tcp, studio.T_world_obj_place
+    tab = FakeTab()
+    studio._gui_suggest(tab)
+    assert built == [10] and "the 10 demos shipped with the task" in studio.status
+    assert studio.last_grasp is not None and studio.last_place is not None
+    assert not np.allclose(studio.T_world_tcp, before_tcp) and not np.allclose(studio.T_world_obj_place, before_place)
+    assert studio.last_grasp.success, f"the suggested grasp of a mug by its rim: {studio.last_grasp.reason}"
+    assert [n.title for n in tab.shown()] == [f"Suggestion on {studio.current_object.object_id}"]
+    assert "Record to keep it" in studio.status
+
+    author_valid_demos(studio, 2)
+    studio.new_object("mug", 1_000_007)
+    out = studio.suggest()
+    assert built == [10, 2] and out["demos"] == "the session's 2 demos"
+    assert out["grasp"].success, f"the suggested grasp of a mug by its rim: {out['grasp'].reason}"
+    if out["place"].success:
+        studio.record()  # accepted as it is
+        studio.new_object("mug", 1_000_008)
+        studio.suggest()
+        assert built == [10, 2, 3], "a new demo is part of the next suggestion"
+    encoded = list(built)
+    studio.suggest()
+    assert built == encoded, "the same demos are not encoded again"
+    studio.close()

@@ -227,6 +227,50 @@ def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(
     studio.close()
 
 
+@pytest.mark.parametrize("fixture, task", [("cm_y_up_mug", "bowl_shelf"), ("two_part_bottle", "bottle_shelf"),
+                                           ("duplicate_and_degenerate_faces", "bowl_shelf"),
+                                           ("scan_with_holes", "bowl_shelf")])
+def test_the_meshes_users_bring_go_from_upload_to_a_transferred_suggestion(tmp_path, monkeypatch, fixture, task):
+    """The rest of the corpus as uploads (a cm, Y-up scanned mug; a bottle and its cap as two
+    glTF parts; a mm PLY with duplicate and degenerate faces; a scan with holes and stray
+    triangles): imported standing, Test grasp, Test place, Record, Export, ``load_demos`` gives
+    back the simulated mesh, and the demo transfers back onto the object (Suggest; Geom with
+    fewer RANSAC iterations, coacd coarser: the physics still runs on real hulls)."""
+    import lndf.transfer.transfer as transfer_module
+    from lndf.objects import decompose as D
+    from lndf.objects.families import make_object
+    from lndf.transfer.geom import GeomConfig
+    from tests.mesh_corpus import CORPUS
+
+    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
+    original = D.decompose
+    # Coarser than the default (minutes of coacd on a loaded 2-core machine), fine enough for the
+    # bottle's neck under its cap (at threshold 0.2 its hull traps the fingers).
+    quick = D.CoacdParams(threshold=0.08, mcts_iterations=40, mcts_nodes=10, resolution=1000, preprocess_mode="off")
+    monkeypatch.setattr(D, "decompose", lambda mesh, params=None, cache_dir=None: original(mesh, quick, cache_dir))
+
+    path, facts = CORPUS[fixture](tmp_path)
+    studio = Studio(StudioConfig(session=tmp_path / "session", task=task))
+    message = studio.upload_mesh(path.name, path.read_bytes())
+    assert f"up {facts['up']}" in message, message
+    mesh = studio.scene.obj.mesh
+    assert abs(float(mesh.extents[2]) - facts["height_m"]) < 0.01, "imported standing, in metres"
+    bottom, top = float(mesh.bounds[0, 2]), float(mesh.bounds[1, 2])
+    if "neck" in facts:  # the neck's height above the bottom, as the bottle was made
+        made = make_object("bottle", 1_000_007).mesh
+        z = bottom + facts["neck"]["centre"][2] - float(made.bounds[0, 2])
+        landmarks = {"neck": {"centre": [0.0, 0.0, z], "radius": facts["neck"]["radius"]}}
+    else:
+        landmarks = {"rim": {"centre": [0.0, 0.0, top]}}
+    author_demos_on_current_object(studio, 1, landmarks)
+    (demo,) = _assert_same_object_back(studio, studio.export("ds"))
+    assert demo.object_ref["kind"] == "mesh" and demo.trajectory.success
+    out = studio.suggest(method="geom")
+    assert out["demos"] == "the session's 1 demo" and np.isfinite(out["grasp_energy"])
+    assert out["grasp"].reason and out["place"].reason
+    studio.close()
+
+
 def test_a_demo_on_an_object_with_a_handle_attached_in_the_page_records_exports_and_loads_back(tmp_path):
     studio = Studio(StudioConfig(session=tmp_path, task="bowl_shelf"))
     studio.new_object("bowl", 1_000_002)
