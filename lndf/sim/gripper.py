@@ -12,8 +12,9 @@ carries contact and inertial loads.
 Fingers: two slide joints (0-0.04 m each, pad faces at +/- q from the TCP) coupled by a joint
 equality, driven by one stiff position actuator on their mean (a fixed tendon). The target
 for "closed" lies below the joint range and the force is capped by ``forcerange``, so the
-squeeze is the cap at every object width (stack_notes' grip-force gotcha); the target is
-ramped at ``FINGER_SPEED_M_S`` so fingers close at a realistic speed.
+squeeze is the cap at every object width (with a target inside the range the force would depend
+on the width); the target is ramped at ``FINGER_SPEED_M_S`` so fingers close at a realistic
+speed.
 """
 
 from __future__ import annotations

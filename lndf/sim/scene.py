@@ -91,7 +91,7 @@ def fixture_frame(fixture: str) -> np.ndarray | None:
 
 @dataclass(frozen=True)
 class SceneConfig:
-    """Physics of a scene (stack_notes: settings that held a grasp)."""
+    """Physics of a scene: settings under which a parallel-jaw grasp holds (docs/sim.md)."""
 
     fixture: str = "none"
     """'none', 'rack' or 'shelf'."""
