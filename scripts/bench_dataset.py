@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import lndf  # noqa: F401  (first: pins the CPU code path before numpy loads)
 import numpy as np
 
 

@@ -26,8 +26,14 @@ SETTINGS = {
     "coarse8000_200_m10": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=8000),
     "coarse_200_m10_l1": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, energy="l1"),
     "coarse_200_m10_cos": dict(n_init=10, iterations=200, tolerance=1e-4, coarse_candidates=2000, energy="cos"),
+    "method_default": dict(),
+    "band_2cm": dict(cache_band_m=0.02),
+    "band_4cm": dict(cache_band_m=0.04),
 }
-"""Each names every field it changes, so it means the same whatever the library's defaults."""
+"""Each names every field it changes, so it means the same whatever the library's defaults;
+``method_default`` and the ``band_*`` ones change the method's own settings
+(``optimizer_config_for``), the bands evaluating the cached field only within that distance of
+the cloud."""
 
 
 def main() -> None:
