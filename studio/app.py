@@ -131,7 +131,8 @@ class Studio:
         """Outcome notifications on the pages (each in the tab that asked); cleared when a pose changes."""
         self.placement_penetration_m = 0.0
         self._transfer_cache: tuple | None = None
-        """((method, content hashes of the recorded demos), Transferer) of the last suggestion."""
+        """((method, content hashes of the recorded demos), Transferer, the demos in words) of the
+        last suggestion."""
         try:
             if server is not None:
                 self._build_gui()
@@ -981,7 +982,8 @@ class Studio:
             bar.visible = False
             if note is not None:
                 note.remove()
-        lines = [f"**{title}** from {out['demos']} ({out['seconds']:.1f} s): grasp {'ok' if out['grasp'].success else out['grasp'].reason}"]
+        grasp_word = "ok" if out["grasp"].success else out["grasp"].reason
+        lines = [f"**{title}** from {out['demos']} ({out['seconds']:.1f} s): grasp {grasp_word}"]
         words = [f"Grasp: {describe_outcome(out['grasp'])}"]
         if "place" in out:
             lines.append(f"place {'ok' if out['place'].success else out['place'].reason}")

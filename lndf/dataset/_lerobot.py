@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 __all__ = ["codebase_version", "VIDEO_CODECS", "writer", "appender", "write_episode", "open_dataset", "read_columns",
-           "episode_video_frames", "push", "download", "delete_episodes", "hub_endpoint", "hub_token", "whoami"]
+           "episode_video_frames", "episode_index", "push", "download", "delete_episodes", "hub_endpoint", "hub_token", "whoami"]
 
 VIDEO_CODECS = ("h264", "hevc", "libsvtav1")
 """Software encoders in PyAV's bundled FFmpeg (never "auto": it picks a GPU encoder)."""
