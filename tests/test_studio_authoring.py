@@ -140,7 +140,7 @@ def test_suggest_proposes_the_grasp_and_placement_the_demos_give(tmp_path, serve
     after it the session's own. The demos are encoded once and again only when the recorded ones
     change."""
     import lndf.transfer.transfer as transfer_module
-    from tests.test_studio_server import author_valid_demos
+    from tests.test_studio_server import author_demos_on_current_object, author_valid_demos
 
     built = []
     real = transfer_module.Transferer
@@ -161,12 +161,10 @@ def test_suggest_proposes_the_grasp_and_placement_the_demos_give(tmp_path, serve
     out = studio.suggest()
     assert built == [10, 2] and out["demos"] == "the session's 2 demos"
     assert out["grasp"].success, f"the suggested grasp of a mug by its rim: {out['grasp'].reason}"
-    if out["place"].success:
-        studio.record()  # accepted as it is
-        studio.new_object("mug", 1_000_008)
-        studio.suggest()
-        assert built == [10, 2, 3], "a new demo is part of the next suggestion"
-    encoded = list(built)
+    author_demos_on_current_object(studio, 1)
+    studio.new_object("mug", 1_000_008)
     studio.suggest()
-    assert built == encoded, "the same demos are not encoded again"
+    assert built == [10, 2, 3], "a new demo is part of the next suggestion"
+    studio.suggest()
+    assert built == [10, 2, 3], "the same demos are not encoded again"
     studio.close()
