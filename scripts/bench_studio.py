@@ -134,7 +134,7 @@ def author(task_name: str, demos: int, seeds: range) -> dict:
     (grasp, place), = valid_poses(1, task_name)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     studio = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task=task_name), server)
-    times, tried = [], 0
+    times, tried, refused = [], 0, 0
     try:
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=shutil.which("chromium"), headless=True, args=CHROMIUM_ARGS)
@@ -145,14 +145,19 @@ def author(task_name: str, demos: int, seeds: range) -> dict:
             def click(name: str) -> None:
                 page.get_by_role("button", name=name, exact=True).click()
 
-            def wait_note(title: str) -> str:
-                """The text of the notification titled ``title``; an error notification stops the run."""
+            def wait_note(title: str, refusal_ok: bool = False) -> str | None:
+                """The text of the notification titled ``title``; an error notification stops the
+                run, or with ``refusal_ok`` gives None (a suggestion Record refused: the full
+                simulated demo failed although both checks held)."""
                 note = notes.filter(has_text=re.compile(f"{re.escape(title)}|Not done|Internal error")).last
                 note.wait_for()
                 text = note.inner_text()
-                if title not in text:
-                    raise RuntimeError(f"{task_name}: waiting for {title!r}, the page said: {text}")
-                return text
+                if title in text:
+                    return text
+                if refusal_ok and text.startswith("Not done"):
+                    note.locator("button").first.click()  # closed, as a user would before going on
+                    return None
+                raise RuntimeError(f"{task_name}: waiting for {title!r}, the page said: {text}")
 
             t0 = time.perf_counter()
             page.goto(f"http://127.0.0.1:{server.get_port()}")
@@ -186,13 +191,15 @@ def author(task_name: str, demos: int, seeds: range) -> dict:
                 if "Grasp holds" not in text or (task.has_place and "Placement holds" not in text):
                     continue
                 click("Record")
-                wait_note(f"Recorded demo_{len(times):03d}")
-                times.append(time.perf_counter() - t0)
+                if wait_note(f"Recorded demo_{len(times):03d}", refusal_ok=True) is not None:
+                    times.append(time.perf_counter() - t0)
+                else:
+                    refused += 1
             browser.close()
     finally:
         studio.close()
-    return {"task": task_name, "demos": len(times), "suggestions": tried, "total_s": times[-1] if times else None,
-            "first_s": times[0] if times else None}
+    return {"task": task_name, "demos": len(times), "suggestions": tried, "refused": refused,
+            "total_s": times[-1] if times else float("nan"), "first_s": times[0] if times else float("nan")}
 
 
 def main() -> None:
@@ -204,12 +211,12 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=1_000_020, help="with --authoring: objects suggested on")
     args = parser.parse_args()
     if args.authoring:
-        print("| task | valid demos | suggestions tried | first demo | all demos |")
-        print("|---|---|---|---|---|")
+        print("| task | valid demos | suggestions tried | of them refused by Record | first demo | all demos |")
+        print("|---|---|---|---|---|---|")
         for task in args.tasks:
             r = author(task, args.demos, range(args.first_seed, args.first_seed + 4 * args.demos))
-            print(f"| {r['task']} | {r['demos']} | {r['suggestions']} | {r['first_s']:.0f} s | {r['total_s']:.0f} s |",
-                  flush=True)
+            print(f"| {r['task']} | {r['demos']} | {r['suggestions']} | {r['refused']} | {r['first_s']:.0f} s | "
+                  f"{r['total_s']:.0f} s |", flush=True)
         return
     combos = valid_poses(args.repeats + 1)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
