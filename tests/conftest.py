@@ -44,3 +44,12 @@ def cheap_geom(monkeypatch):
                           clearance=ClearanceConfig(enabled=clearance))
 
     monkeypatch.setattr(runner, "make_transferer", cheap)
+
+
+@pytest.fixture()
+def quick_studio_geom(monkeypatch):
+    """The studio's Geom transfers with fewer RANSAC iterations, so a suggestion takes seconds."""
+    import lndf.transfer.transfer as transfer_module
+    from lndf.transfer.geom import GeomConfig
+
+    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))

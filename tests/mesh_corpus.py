@@ -161,3 +161,13 @@ CORPUS = {
 def write_corpus(folder: Path) -> dict[str, tuple[Path, dict]]:
     folder.mkdir(parents=True, exist_ok=True)
     return {name: build(folder) for name, build in CORPUS.items()}
+
+
+def use_coarse_coacd(monkeypatch, **params) -> None:
+    """Decompose with coarser coacd ``params`` than the default (which takes minutes on a loaded
+    2-core machine); the physics still runs on real hulls of the mesh."""
+    from lndf.objects import decompose as D
+
+    original, coarse = D.decompose, D.CoacdParams(preprocess_mode="off", **params)
+    monkeypatch.setattr(D, "decompose", lambda mesh, params=None, cache_dir=None: original(mesh, coarse, cache_dir))
+

@@ -12,6 +12,7 @@ from lndf.errors import LndfError
 from lndf.geometry import make_T
 from studio import Studio, StudioConfig
 from studio._session import MAX_UPLOAD_BYTES, SessionError
+from tests.mesh_corpus import use_coarse_coacd
 
 
 @pytest.fixture()
@@ -150,15 +151,11 @@ def test_demos_can_be_authored_and_exported_for_every_task(tmp_path, task):
     studio.close()
 
 
-def test_transfer_preview_moves_gripper_and_placement_to_the_prediction(tmp_path, monkeypatch, server):
+def test_transfer_preview_moves_gripper_and_placement_to_the_prediction(tmp_path, quick_studio_geom, server):
     """Transfer the session's demos to a new object and test the prediction in physics (with the
     Geom baseline and fewer RANSAC iterations, to keep it quick). It reports its stages, and the
     Object panel shows the new object (it once kept showing the old one, and a Record went into
     the session on an object other than the one on screen)."""
-    import lndf.transfer.transfer as transfer_module
-    from lndf.transfer.geom import GeomConfig
-
-    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
     studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"), server)
     author_valid_demos(studio, 2)
     before = studio.T_world_tcp
@@ -195,17 +192,13 @@ def _assert_same_object_back(studio: Studio, dataset) -> list:
     return demos
 
 
-def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(tmp_path, monkeypatch):
+def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(tmp_path, quick_studio_geom):
     """The corpus's open-bottomed cup, split along UV seams (an upload that used to be refused):
     closed on import, Test grasp, Test place, Record, Export; ``load_demos`` gives back the same
     object, and after the upload is gone the dataset's shipped mesh stands in for it; the demo
     transfers to a new bowl (Geom, fewer RANSAC iterations)."""
-    import lndf.transfer.transfer as transfer_module
     from lndf.dataset import load_demos
-    from lndf.transfer.geom import GeomConfig
     from tests.mesh_corpus import open_bottom_cup
-
-    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
 
     cup, _ = open_bottom_cup(tmp_path)
     studio = Studio(StudioConfig(session=tmp_path / "session", task="bowl_shelf"))
@@ -230,24 +223,18 @@ def test_a_demo_on_an_uploaded_open_textured_cup_records_exports_and_loads_back(
 @pytest.mark.parametrize("fixture, task", [("cm_y_up_mug", "bowl_shelf"), ("two_part_bottle", "bottle_shelf"),
                                            ("duplicate_and_degenerate_faces", "bowl_shelf"),
                                            ("scan_with_holes", "bowl_shelf")])
-def test_the_meshes_users_bring_go_from_upload_to_a_transferred_suggestion(tmp_path, monkeypatch, fixture, task):
+def test_the_meshes_users_bring_go_from_upload_to_a_transferred_suggestion(tmp_path, monkeypatch, quick_studio_geom,
+                                                                           fixture, task):
     """The rest of the corpus as uploads (a cm, Y-up scanned mug; a bottle and its cap as two
     glTF parts; a mm PLY with duplicate and degenerate faces; a scan with holes and stray
     triangles): imported standing, Test grasp, Test place, Record, Export, ``load_demos`` gives
     back the simulated mesh, and the demo transfers back onto the object (Suggest; Geom with
     fewer RANSAC iterations, coacd coarser: the physics still runs on real hulls)."""
-    import lndf.transfer.transfer as transfer_module
-    from lndf.objects import decompose as D
     from lndf.objects.families import make_object
-    from lndf.transfer.geom import GeomConfig
     from tests.mesh_corpus import CORPUS
 
-    monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))
-    original = D.decompose
-    # Coarser than the default (minutes of coacd on a loaded 2-core machine), fine enough for the
-    # bottle's neck under its cap (at threshold 0.2 its hull traps the fingers).
-    quick = D.CoacdParams(threshold=0.08, mcts_iterations=40, mcts_nodes=10, resolution=1000, preprocess_mode="off")
-    monkeypatch.setattr(D, "decompose", lambda mesh, params=None, cache_dir=None: original(mesh, quick, cache_dir))
+    # Fine enough for the bottle's neck under its cap (at threshold 0.2 its hull traps the fingers).
+    use_coarse_coacd(monkeypatch, threshold=0.08, mcts_iterations=40, mcts_nodes=10, resolution=1000)
 
     path, facts = CORPUS[fixture](tmp_path)
     studio = Studio(StudioConfig(session=tmp_path / "session", task=task))

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from lndf.cli import main
-from tests.mesh_corpus import cm_y_up_mug
+from tests.mesh_corpus import cm_y_up_mug, use_coarse_coacd
 
 
 @pytest.fixture(scope="module")
@@ -20,11 +20,7 @@ def scan(tmp_path_factory):
 def quick_coacd(monkeypatch):
     """A coarser convex decomposition of the scan (the default settings take minutes of coacd
     on a loaded 2-core machine); the physics still runs on real hulls of the mesh."""
-    from lndf.objects import decompose as D
-
-    original = D.decompose
-    quick = D.CoacdParams(threshold=0.2, mcts_iterations=20, mcts_nodes=5, resolution=500, preprocess_mode="off")
-    monkeypatch.setattr(D, "decompose", lambda mesh, params=None, cache_dir=None: original(mesh, quick, cache_dir))
+    use_coarse_coacd(monkeypatch, threshold=0.2, mcts_iterations=20, mcts_nodes=5, resolution=500)
 
 
 def _result(capsys) -> dict:
