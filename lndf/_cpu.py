@@ -28,6 +28,8 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
+from lndf.errors import ParameterError
+
 __all__ = ["PIN_ENV", "PinState", "check", "code_path", "describe", "pin", "state"]
 
 PIN_ENV = "LNDF_PIN_CPU"
@@ -121,8 +123,6 @@ def state() -> PinState:
 
 def check() -> None:
     """Raise the one-line ``ParameterError`` for a bad ``LNDF_PIN_CPU`` (the CLI calls this)."""
-    from lndf.errors import ParameterError
-
     if state().error:
         raise ParameterError(state().error)
 
@@ -135,6 +135,7 @@ _MKL_BRANCHES = {1: "off", 2: "AUTO", 3: "COMPATIBLE", 4: "SSE2", 6: "SSSE3", 7:
 def _mkl_branch() -> str:
     """The oneMKL branch torch's bundled oneMKL runs: its reproducibility branch, "AUTO" where it
     ignored ``MKL_CBWR`` (a non-Intel CPU), "off: <branch>" when unpinned."""
+    # lazy: pinning must run before numpy and torch load
     import ctypes
 
     import torch
@@ -154,6 +155,7 @@ def _mkl_branch() -> str:
 def _numpy_top_feature() -> str:
     """The highest SIMD target numpy dispatches to in this process."""
     try:
+        # lazy: pinning must run before numpy and torch load
         from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
     except ImportError:
         try:
@@ -166,6 +168,7 @@ def _numpy_top_feature() -> str:
 
 def _openblas_core() -> str:
     """The kernel family numpy's OpenBLAS chose (a wheel's bundled library), else "unknown"."""
+    # lazy: pinning must run before numpy and torch load
     import ctypes
     import glob
 
@@ -190,6 +193,7 @@ def code_path(torch_threads: int) -> dict[str, Any]:
     """What decides the last bits of this process's floats: each library's kernel family,
     torch's thread count (``torch_threads``, what the run uses), and the CPU model where any
     library still picks by itself (None when none does). Imports numpy and torch."""
+    # lazy: pinning must run before numpy and torch load
     import torch
 
     st = state()

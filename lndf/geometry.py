@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from lndf.errors import ParameterError
+
 __all__ = [
     "make_T",
     "invert_T",
@@ -67,8 +69,6 @@ def is_rigid(T: np.ndarray, atol: float = 1e-6) -> bool:
 def check_rigid(T: np.ndarray, name: str = "pose") -> np.ndarray:
     """Return ``T`` as float64 or raise ``ParameterError`` (an ``LndfError`` and a ``ValueError``,
     so the CLI and the studio show it as a message) naming the pose and the problem."""
-    from lndf.errors import ParameterError
-
     try:
         T = np.asarray(T, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -144,8 +144,6 @@ def rot6d_from_matrix(R: np.ndarray) -> np.ndarray:
 def matrix_from_rot6d(six: np.ndarray) -> np.ndarray:
     """(..., 6) -> rotations (..., 3, 3) by Gram-Schmidt on the two 3-vectors (any scale; the
     first gives the direction of the first column)."""
-    from lndf.errors import ParameterError
-
     six = np.asarray(six, dtype=np.float64)
     if six.shape[-1:] != (6,):
         raise ParameterError(f"a 6-D rotation needs 6 numbers in its last axis, got shape {six.shape}")

@@ -1,13 +1,35 @@
-"""The four benchmark tasks of the paper's Table I: fixture, demo class, test classes, grasp and
-place kinds."""
+"""The benchmark's vocabulary: the four tasks of the paper's Table I (fixture, demo class, test
+classes, grasp and place kinds), the object categories, the pose kinds and the transfer methods.
+
+Every name list in the library, the CLI and the studio comes from here. This module imports
+nothing heavy: the CLI builds its ``--help`` from these types without loading the library.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 from lndf.errors import ParameterError
 
-__all__ = ["Task", "TASKS", "TASK_NAMES", "get_task"]
+__all__ = ["CATEGORIES", "Category", "FIELD_METHODS", "FieldMethod", "METHODS", "MethodName", "POSE_KINDS", "PoseKind", "Task",
+           "TASKS", "TASK_NAMES", "TaskName", "get_task"]
+
+TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
+Category = Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
+"""Object categories: the paper's three classes and the two handled ones made from them."""
+PoseKind = Literal["upright", "arbitrary"]
+"""Initial pose of a test object: standing on the table, or any orientation above it."""
+MethodName = Literal["lndf", "ndf", "geom", "elndf"]
+"""Transfer methods: L-NDF (the paper's), NDF and Geom (its baselines), E-L-NDF (ours)."""
+
+CATEGORIES: tuple[str, ...] = get_args(Category)
+POSE_KINDS: tuple[str, ...] = get_args(PoseKind)
+METHODS: tuple[str, ...] = get_args(MethodName)
+FieldMethod = Literal["lndf", "ndf", "elndf"]
+"""The methods that read a descriptor field (a network checkpoint, whose model kind has the same
+name); Geom registers point clouds."""
+FIELD_METHODS: tuple[str, ...] = get_args(FieldMethod)
 
 
 @dataclass(frozen=True)
@@ -40,7 +62,8 @@ TASKS: dict[str, Task] = {
              "grasp a mug by its handle"),
     )
 }
-TASK_NAMES = tuple(TASKS)
+TASK_NAMES: tuple[str, ...] = get_args(TaskName)
+assert TASK_NAMES == tuple(TASKS), "TaskName and TASKS must name the same tasks in the same order"
 
 
 def get_task(name: str) -> Task:

@@ -1,10 +1,11 @@
 """The lndf studio: a viser web app for teleoperation-free demo authoring. Imports lndf, never
-the reverse (the ``lndf studio`` command imports it lazily)."""
+the reverse; ``lndf studio`` (the CLI, the other composition root) parses ``StudioConfig``."""
 
-# lndf.sim first: it picks MuJoCo's headless GL platform (MUJOCO_GL=egl) before mujoco is first
-# imported (mjviser imports it); otherwise no offscreen context, and Export writes no video.
-import lndf.sim  # noqa: F401, I001
+import lndf  # noqa: F401, I001  first: pins CPU code paths and MuJoCo's headless GL before numpy or mujoco load
 
-from studio.app import Studio, StudioConfig, serve
+from lndf._lazy import lazy_exports
 
-__all__ = ["Studio", "StudioConfig", "serve"]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "app": ("Studio", "serve", "serve_forever"),
+    "config": ("StudioConfig",),
+})

@@ -29,8 +29,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lndf.dataset import append_demos, dataset_info, export_demos, load_demos
+from lndf.dataset.export import episode_uid
 from lndf.errors import LndfError
-from lndf.objects.io import READ_FORMATS
+from lndf.objects.formats import READ_FORMATS
+from lndf.objects.io import read_mesh_file
+from lndf.tasks import get_task
 
 FORMAT = "lndf-studio-session"
 VERSION = 1
@@ -135,8 +139,6 @@ class Session:
                 if self.state.demos:
                     raise SessionError(f"{self.root} holds {len(self.state.demos)} demos of task {self.state.task!r}; "
                                        f"use another --session folder for {task!r}")
-                from lndf.tasks import get_task
-
                 self.state.task = task
                 self.state.object = ObjectChoice(category=get_task(task).demo_category)  # the bowl task starts with a bowl
                 self.save()
@@ -266,8 +268,6 @@ class Session:
     # -- uploads ------------------------------------------------------------------------------
     def store_upload(self, name: str, content: bytes) -> Path:
         """Save an uploaded mesh into ``uploads/`` after checking its size, type and contents."""
-        from lndf.objects.io import read_mesh_file
-
         if len(content) > MAX_UPLOAD_BYTES:
             raise SessionError(f"{name[:60]}: {len(content) / 1e6:.1f} MB is over the "
                                f"{MAX_UPLOAD_BYTES // 2**20} MB upload limit")
@@ -305,9 +305,6 @@ class Session:
 
     def add_demo(self, demo) -> DemoEntry:
         """Append ``demo`` to the session's demo dataset (a LeRobot dataset, written atomically)."""
-        from lndf.dataset import append_demos, dataset_info, export_demos
-        from lndf.dataset.export import episode_uid
-
         uid = episode_uid(demo)
         with self._registry():
             for entry in self.state.demos:
@@ -373,14 +370,10 @@ class Session:
             return f"{action} {demo_id}"
 
     def load_demo(self, demo_id: str):
-        from lndf.dataset import load_demos
-
         return load_demos(self.demos_dir, episodes=[self._find(demo_id).episode_index])[0]
 
     def load_demos(self) -> list:
         """The session's current demos (deleted ones left out), in recording order."""
-        from lndf.dataset import load_demos
-
         entries = list(self.state.demos)
         if not entries:
             return []

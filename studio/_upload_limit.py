@@ -27,6 +27,7 @@ def refuse_oversize_uploads(server, upload_handle, limit_bytes: int, on_refused)
     start; ``on_refused(client, filename, size_bytes)`` is called (on viser's event loop: keep it
     short). Returns whether the hook could be installed."""
     try:
+        # optional: viser's private upload messages; without them the size check runs after the upload
         from viser import _messages
 
         websock = server._websock_server

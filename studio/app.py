@@ -12,21 +12,34 @@ from __future__ import annotations
 
 import logging
 import re
+import socket
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import viser
+from scipy.spatial.transform import Rotation
 
+from lndf.dataset import export_demos, push_dataset
+from lndf.demos.record import build_demo
 from lndf.errors import LndfError, ParameterError
 from lndf.geometry import check_rigid, invert_T, make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
-from lndf.tasks import TASK_NAMES, get_task
+from lndf.objects.handles import HandleSpec
+from lndf.objects.ref import ObjectRef
+from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+from lndf.sim.checks import describe_outcome, grasp_check, place_check, start_penetration
+from lndf.sim.gripper import MAX_OPENING_M
+from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK, Scene, SceneConfig, SimObject
+from lndf.sim.trajectory import simulate_trajectory
+from lndf.tasks import CATEGORIES, TASK_NAMES, get_task
 from studio._scene_view import MujocoSceneView
 from studio._session import MAX_UPLOAD_BYTES, ObjectChoice, Session, SessionError
 from studio._upload_limit import refuse_oversize_uploads
+from studio.config import StudioConfig
 
 log = logging.getLogger("lndf.studio")
 
@@ -69,32 +82,12 @@ _DATASET_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 """A dataset folder name under the session's ``export/``."""
 
 
-@dataclass(frozen=True)
-class StudioConfig:
-    """Where the studio listens and what it works on."""
-
-    host: str = "127.0.0.1"
-    """Interface to bind. Anything other than 127.0.0.1 exposes the studio to the network."""
-    port: int = 8080
-    """TCP port of the web page."""
-    task: str = "mug_rack"
-    """Task the demos are for (mug_rack, bowl_shelf, bottle_shelf, handle_grasp)."""
-    session: Path = Path("lndf-studio-session")
-    """Session folder: demos, uploads and exports are kept here and restored on restart."""
-    export_video: bool = True
-    """Export writes RGB video of the four scene cameras and the wrist camera (Record never renders)."""
-
-
 def rpy_deg_from_matrix(R: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (deg) of ``R`` = Rz(yaw) @ Ry(pitch) @ Rx(roll), about the world axes."""
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_matrix(R).as_euler("xyz", degrees=True)
 
 
 def matrix_from_rpy_deg(rpy_deg) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_euler("xyz", np.asarray(rpy_deg, dtype=np.float64), degrees=True).as_matrix()
 
 
@@ -150,8 +143,6 @@ class Studio:
 
     def object_ref(self, choice: ObjectChoice):
         """The ``ObjectRef`` of ``choice``: what a recorded demo names, and what rebuilds it."""
-        from lndf.objects.ref import ObjectRef
-
         if not 0.5 <= choice.scale <= 2.0:
             raise ParameterError(f"scale must be 0.5-2, got {choice.scale}")
         if choice.kind == "procedural":
@@ -164,10 +155,8 @@ class Studio:
         """Build the scene around ``choice`` (procedural or a mesh file in the session). For a
         mesh file, the returned message says what the import did (units, up axis and why,
         repairs)."""
-        from lndf.sim.scene import SceneConfig, Scene
-
         ref = self.object_ref(choice)
-        sim_obj = ref.sim_object(self.session.root)
+        sim_obj = SimObject.from_ref(ref, self.session.root)
         name = ref.object_id
         note = ""
         if ref.kind == "mesh":
@@ -212,8 +201,6 @@ class Studio:
         return self.load_mesh(str(stored), scale)
 
     def attach_handle(self, **handle_fields) -> str:
-        from lndf.objects.handles import HandleSpec
-
         HandleSpec(**handle_fields).validate()
         choice = ObjectChoice(**asdict(self.session.state.object))
         choice.handle = handle_fields
@@ -227,8 +214,6 @@ class Studio:
         return make_T(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, top + 0.08])
 
     def _default_placement(self) -> np.ndarray:
-        from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK
-
         if self.task.fixture == "shelf":
             return make_T(np.eye(3), SHELF_PLATE_CENTRE_WORLD + [0, 0, 0.005])
         if self.task.fixture == "rack":
@@ -294,8 +279,6 @@ class Studio:
         return what
 
     def set_opening(self, opening_m: float) -> float:
-        from lndf.sim.gripper import MAX_OPENING_M
-
         if not 0.0 <= opening_m <= MAX_OPENING_M:
             raise ParameterError(f"opening must be 0-{MAX_OPENING_M} m, got {opening_m}")
         with self.lock:
@@ -305,10 +288,6 @@ class Studio:
         return depth
 
     def _apply_gripper(self) -> float:
-        import mujoco
-
-        from lndf.sim.checks import start_penetration
-
         s = self.scene
         self._playback_token += 1
         s.reset(self.T_world_obj, self.T_world_tcp, opening_m=self.session.state.opening_m)
@@ -400,8 +379,6 @@ class Studio:
 
     def test_grasp(self):
         """Run the physics grasp check at the current gripper pose."""
-        from lndf.sim.checks import grasp_check
-
         with self.lock:
             result = grasp_check(self.scene, self.T_world_obj, self.T_world_tcp)
             self.last_grasp = result
@@ -421,16 +398,12 @@ class Studio:
 
     def _grasp_motion(self) -> np.ndarray:
         """States of the simulated approach, close and lift, for the playback."""
-        from lndf.sim.trajectory import simulate_trajectory
-
         return simulate_trajectory(self.scene, self.T_world_obj, self.T_world_tcp).qpos
 
     def _play(self, qpos_frames: np.ndarray, fps: float = 20.0, duration_s: float = 4.0) -> None:
         """Animate recorded states in the browser from a background thread, on a private copy
         of the model's data (the live scene stays free); a newer playback or any gripper move
         stops it."""
-        import mujoco
-
         if self.view is None or len(qpos_frames) == 0:
             return
         self._playback_token += 1
@@ -474,10 +447,6 @@ class Studio:
 
     def _check_placement(self) -> float:
         """Penetration of the object at the placement with the fixture or the table; tints the ghost."""
-        import mujoco
-
-        from lndf.sim.checks import start_penetration
-
         if not self.task.has_place or self.session.state.T_world_obj_place is None:
             return 0.0
         with self.lock:
@@ -497,8 +466,6 @@ class Studio:
         return np.asarray(self.session.state.T_world_obj_place, dtype=np.float64)
 
     def test_place(self):
-        from lndf.sim.checks import place_check
-
         if not self.task.has_place:
             raise ParameterError(f"task {self.task.name} has no placement")
         with self.lock:
@@ -513,11 +480,6 @@ class Studio:
         the object with the four cameras, and store the demo in the session. A failed check or
         trajectory records nothing: a dataset of invalid demos poisons transfer and every policy
         trained on it."""
-        from lndf.demos.record import build_demo
-        from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-        from lndf.sim.checks import describe_outcome, grasp_check, place_check
-        from lndf.sim.trajectory import simulate_trajectory
-
         with self.lock:
             G = self.T_world_tcp
             P = self.T_world_obj_place if self.task.has_place else None
@@ -575,8 +537,6 @@ class Studio:
 
     def export(self, name: str = "dataset", repo_id: str = "local/lndf-demos") -> Path:
         """Write the session's demos as a LeRobot dataset into ``export/<name>``."""
-        from lndf.dataset import export_demos
-
         out = self._export_folder(name)
         demos = self.session.load_demos()
         if not demos:
@@ -594,8 +554,6 @@ class Studio:
         told each stage."""
         report = progress or (lambda fraction, what: None)
         with self.lock:
-            from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-
             report(0.1, "observing the object with the four cameras")
             self.scene.reset(self.T_world_obj)
             cloud = self.scene.object_cloud(reference_cameras(DEFAULT_FOCUS_WORLD))
@@ -622,12 +580,14 @@ class Studio:
         """The session's demos encoded for ``method`` (with none recorded yet, the task's 10
         shipped demos, as ``lndf eval`` uses), rebuilt only when the recorded demos change.
         Returns (transferer, what the demos are, in words)."""
-        from lndf.evaluation.runner import load_task_demos
-        from lndf.transfer.transfer import Transferer
-
         uids = tuple(entry.uid for entry in self.session.state.demos)
         key = (method, uids)
         if self._transfer_cache is None or self._transfer_cache[0] != key:
+            # lazy: the transfer stack (torch, open3d: 3-5 s) loads in the warm-up thread, not
+            # before the studio serves its page
+            from lndf.transfer.factory import load_task_demos
+            from lndf.transfer.transfer import Transferer
+
             demos = self.session.load_demos() if uids else load_task_demos(self.task.name)
             n = f"{len(demos)} demo{'s' * (len(demos) != 1)}"
             source = f"the session's {n}" if uids else f"the {n} shipped with the task"
@@ -650,8 +610,6 @@ class Studio:
         """Publish the exported dataset ``export/<name>`` to the Hugging Face Hub. The token
         comes from the environment (``HF_TOKEN``) or a saved ``huggingface-cli login``; it is
         never shown or logged."""
-        from lndf.dataset import push_dataset
-
         folder = self._export_folder(name)
         if not (folder / "meta" / "info.json").is_file():
             raise SessionError(f"no exported dataset {name!r} yet: press Export first")
@@ -786,8 +744,6 @@ class Studio:
         g[f"{prefix}_rpy"].on_update(changed)
 
     def _build_gui(self) -> None:
-        from lndf.objects.families import CATEGORIES
-
         srv, gui, g = self.server, self.server.gui, self._gui
         srv.scene.set_up_direction("+z")
         # No image-based lighting and no shadow maps: in a CPU-only browser (software WebGL) the
@@ -933,16 +889,12 @@ class Studio:
                                         else "no collision")
 
     def _gui_test_grasp(self, client=None) -> None:
-        from lndf.sim.checks import describe_outcome
-
         r = self.test_grasp()
         words = describe_outcome(r)
         self._set_status("**Grasp: success.** " + words if r.success else f"**Grasp failed:** {words}")
         self._notify(client, "Grasp: success" if r.success else f"Grasp failed ({r.reason})", words, ok=r.success)
 
     def _gui_test_place(self, client=None) -> None:
-        from lndf.sim.checks import describe_outcome
-
         r = self.test_place()
         words = describe_outcome(r)
         self._set_status("**Place: success.** " + words if r.success else f"**Place failed:** {words}")
@@ -964,8 +916,6 @@ class Studio:
     def _gui_transfer(self, client, title: str, run) -> None:
         """Run a transfer (``run(progress)``: ``suggest`` or ``transfer_preview``) with its stages
         on the progress bar and in a notification, then its outcome in words."""
-        from lndf.sim.checks import describe_outcome
-
         bar = self._gui["preview_progress"]
         note = client.add_notification(title, "starting", loading=True, with_close_button=False) \
             if client is not None else None
@@ -1002,15 +952,14 @@ class Studio:
 
 
 def _warm_up() -> None:
-    """Import what Record, Export and Transfer need (lerobot brings torch and datasets: 5-10 s on
-    a loaded 2-core machine, which the first Record of a process used to pay), off the critical
-    path, while the user is still posing the gripper."""
+    """Import what Record, Export and Suggest load on first use (lerobot brings torch and datasets,
+    the transfer stack torch and open3d: 5-10 s on a loaded 2-core machine, which the first Record
+    of a process used to pay), off the critical path, while the user is still posing the gripper."""
     try:
-        import lndf.dataset.export  # noqa: F401
-        import lndf.demos.record  # noqa: F401
-        import lndf.sim.trajectory  # noqa: F401
-        import lndf.transfer.transfer  # noqa: F401
+        # lazy: this is the warm-up, in its own thread
         from lerobot.datasets import dataset_writer, lerobot_dataset  # noqa: F401
+
+        import lndf.transfer.factory  # noqa: F401
     except Exception:  # noqa: BLE001 - the action itself will report it
         log.debug("warm-up import failed", exc_info=True)
 
@@ -1018,8 +967,6 @@ def _warm_up() -> None:
 def _require_free_port(host: str, port: int) -> None:
     """A studio on a port another studio holds would be silently moved to the next one, while
     the old tab kept showing the other studio: refuse instead."""
-    import socket
-
     with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as probe:
         try:
             probe.bind((host, port))
@@ -1032,8 +979,7 @@ def serve(config: StudioConfig) -> Studio:
     if config.host not in ("127.0.0.1", "localhost", "::1"):
         log.warning("binding to %s: anyone who can reach this machine can use the studio", config.host)
         print(f"warning: the studio is reachable from the network on {config.host}:{config.port}")
-    if config.task not in TASK_NAMES:  # before a server starts and prints its banner
-        raise ParameterError(f"unknown task {config.task!r}; choose one of {', '.join(TASK_NAMES)}")
+    config.validate()  # before a server starts and prints its banner
     _require_free_port(config.host, config.port)
     server = viser.ViserServer(host=config.host, port=config.port, verbose=False)
     if config.port and server.get_port() != config.port:  # viser moves to the next free port by itself
@@ -1048,3 +994,16 @@ def serve(config: StudioConfig) -> Studio:
         print(f"note: {studio.session.notice}")
     print(f"studio for task {studio.task.name} at http://{config.host}:{server.get_port()}  (session: {studio.session.root})")
     return studio
+
+
+def serve_forever(config: StudioConfig) -> int:
+    """``lndf studio``: serve until Ctrl-C."""
+    studio = serve(config)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        print("stopping the studio")
+    finally:
+        studio.close()
+    return 0

@@ -19,7 +19,7 @@ import torch
 import lndf.evaluation.runner as runner
 from lndf import _cpu
 from lndf.errors import ParameterError
-from lndf.evaluation.runner import EvalConfig, evaluate, read_records
+from lndf.evaluation import EvalConfig, evaluate, read_records
 
 DATA = Path(__file__).parent / "data" / "records_avx2"
 REPO = Path(__file__).resolve().parent.parent
@@ -55,7 +55,7 @@ def test_pinning_can_be_turned_off_or_moved_to_onemkls_compatible_branch():
     kept = json.loads(_code_path_in_a_fresh_process(ATEN_CPU_CAPABILITY="default").stdout)
     assert kept["torch"] == "DEFAULT" and kept["cpu"], "a variable the user set is kept (and the path says so)"
     clean = {k: v for k, v in os.environ.items() if k not in _cpu.state().set_here}
-    bad = subprocess.run([sys.executable, "-m", "lndf.cli", "eval", "--task", "mug_rack", "--out", "unused"],
+    bad = subprocess.run([sys.executable, "-m", "lndf.cli", "eval", "column", "--task", "mug_rack", "--out", "unused"],
                          env=clean | {"LNDF_PIN_CPU": "maybe"}, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "LNDF_PIN_CPU" in bad.stderr, bad.stderr
 
@@ -99,7 +99,7 @@ def test_the_committed_table1_columns_still_resume(tmp_path):
     """The committed records predate code paths: checked like any folder, nothing to run."""
     committed = REPO / "docs" / "table1" / "records" / "upright" / "lndf" / "mug_rack__mug"
     column = shutil.copytree(committed, tmp_path / "mug_rack__mug")
-    done, todo, unknown_path = runner._prepare(EvalConfig("mug_rack", "lndf", "upright", 50, column, "mug"))
+    done, todo, unknown_path = runner._prepare(EvalConfig(task="mug_rack", method="lndf", pose="upright", trials=50, out=column, test_class="mug"))
     assert (len(done), todo, unknown_path) == (50, [], True)
     assert "cpu_code_path" not in json.loads((column / "config.json").read_text()), "unknown stays unknown"
 
@@ -112,7 +112,7 @@ def pinned_column(tmp_path_factory) -> dict[int, dict]:
     """The 6 trials of the reference records, run here on the pinned path (default demos are
     generated fresh into the test cache, so they are part of what is compared)."""
     out = tmp_path_factory.mktemp("records") / "mug_rack__mug"
-    evaluate(EvalConfig("mug_rack", "lndf", "upright", 6, out, "mug", workers=1, seed=0), progress=False)
+    evaluate(EvalConfig(task="mug_rack", method="lndf", pose="upright", trials=6, out=out, test_class="mug", workers=1, seed=0), progress=False)
     return read_records(out / "trials.jsonl")
 
 

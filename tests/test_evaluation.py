@@ -10,7 +10,7 @@ import pytest
 import lndf.evaluation.runner as runner
 from lndf.errors import LndfError, ParameterError
 from lndf.evaluation.paper import COLUMNS, render_table
-from lndf.evaluation.runner import EvalConfig, evaluate, read_records
+from lndf.evaluation import EvalConfig, SuiteConfig, evaluate, evaluate_suite, read_records
 
 
 def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom, monkeypatch):
@@ -41,17 +41,15 @@ def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom,
         evaluate(EvalConfig(trials=3, **{**cfg, "seed": 4}), progress=False)
 
     # The suite's report gathers finished columns without running anything.
-    from lndf.evaluation.commands import Eval
-
     calls.clear()
-    Eval(out=tmp_path / "suite", suite="table1", report_only=True, methods=("geom",), poses=("upright",), trials=3).run()
+    evaluate_suite(SuiteConfig(out=tmp_path / "suite", report_only=True, methods=("geom",), poses=("upright",), trials=3))
     assert calls == []
     gathered = json.loads((tmp_path / "suite" / "table1.json").read_text())
     assert [(s["task"], s["test_class"], s["trials"]) for s in gathered] == [("bottle_shelf", "bottle", 3)]
     assert gathered[0]["overall"] == second["overall"]
     assert (tmp_path / "suite" / "table1_upright.png").stat().st_size > 1000
     with pytest.raises(ParameterError, match="no finished trials"):
-        Eval(out=tmp_path / "empty", suite="table1", report_only=True, methods=("geom",), poses=("upright",)).run()
+        evaluate_suite(SuiteConfig(out=tmp_path / "empty", report_only=True, methods=("geom",), poses=("upright",)))
 
 
 def _without_timing(record):
@@ -96,7 +94,7 @@ def test_many_columns_grow_evenly_and_resume_after_an_interruption(tmp_path, mon
 
     monkeypatch.setattr(runner, "make_transferer", lambda *key: key)
     monkeypatch.setattr(runner, "run_trial", fake_trial)
-    cfgs = [EvalConfig("handle_grasp", "geom", "upright", 3, tmp_path / cls, cls, workers=1) for cls in ("mug", "bowl_handle")]
+    cfgs = [EvalConfig(task="handle_grasp", method="geom", pose="upright", trials=3, out=tmp_path / cls, test_class=cls, workers=1) for cls in ("mug", "bowl_handle")]
     with pytest.raises(KeyboardInterrupt):
         evaluate_many(cfgs, workers=1, progress=False)
     assert ran == [("mug", 0), ("bowl_handle", 0), ("mug", 1), ("bowl_handle", 1), ("mug", 2)]
@@ -128,12 +126,12 @@ def test_table_renders_the_papers_layout():
 
 def test_bad_inputs(tmp_path, bottle_demos):
     with pytest.raises(ParameterError, match="checkpoint"):
-        EvalConfig("bottle_shelf", "lndf", "upright", 2, tmp_path, "bottle", checkpoint=tmp_path / "missing.pt").validate()
+        EvalConfig(task="bottle_shelf", method="lndf", pose="upright", trials=2, out=tmp_path, test_class="bottle", checkpoint=tmp_path / "missing.pt").validate()
     (tmp_path / "empty").mkdir()
     with pytest.raises(ParameterError, match="no mesh files"):
-        EvalConfig("bottle_shelf", "geom", "upright", 2, tmp_path, objects_dir=tmp_path / "empty").validate()
+        EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=2, out=tmp_path, objects_dir=tmp_path / "empty").validate()
     with pytest.raises(ParameterError, match="exactly one"):
-        EvalConfig("bottle_shelf", "geom", "upright", 2, tmp_path).validate()
+        EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=2, out=tmp_path).validate()
     from lndf.transfer.transfer import Transferer
 
     with pytest.raises(ParameterError, match="bottle_shelf"):
@@ -143,11 +141,10 @@ def test_bad_inputs(tmp_path, bottle_demos):
 
 
 def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_demos, cheap_geom, monkeypatch):
-    import lndf.dataset.generate as gen
+    import lndf.evaluation.generate as gen
     from lndf.dataset import load_demos
 
-    report = gen.generate_dataset(gen.GenerateConfig("bottle_shelf", "bottle", 2, tmp_path / "gen", method="geom",
-                                                     demos=bottle_demos, workers=1, seed=5, max_attempts=6),
+    report = gen.generate_dataset(gen.GenerateConfig(task="bottle_shelf", test_class="bottle", count=2, out=tmp_path / "gen", method="geom", demos=bottle_demos, workers=1, seed=5, max_attempts=6),
                                   progress=False)
     assert report.attempts <= 6 and sum(report.reasons.values()) == report.attempts
     assert report.kept >= 1, report.reasons
@@ -199,7 +196,7 @@ def test_val_split_draws_the_held_out_train_seeds(tmp_path):
         _, _, ref = _sample_object(spec, _trial_rng(spec)[0])
         assert base <= ref.seed < base + TEST_POOL
     with pytest.raises(ParameterError, match="split"):
-        EvalConfig("bottle_shelf", "lndf", "upright", 2, tmp_path, "bottle", split="train").validate()
+        EvalConfig(task="bottle_shelf", method="lndf", pose="upright", trials=2, out=tmp_path, test_class="bottle", split="train").validate()
 
 
 def test_elndf_transfers_with_the_same_interface(bottle_demos):

@@ -13,13 +13,12 @@ import subprocess
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
 import lndf.evaluation.runner as runner
 from lndf.errors import ParameterError
-from lndf.evaluation.runner import EvalConfig, evaluate, evaluate_many, read_records
+from lndf.evaluation import EvalConfig, evaluate, evaluate_many, read_records
 
 ray = pytest.importorskip("ray", reason="the cluster extra (scripts/setup.sh installs it)")
 
@@ -72,7 +71,7 @@ def test_ray_gives_the_local_pools_records(tmp_path, bottle_demos, monkeypatch, 
     monkeypatch.setattr(runner, "make_transferer", _cheap_factory())
 
     def columns(root):
-        return [EvalConfig("bottle_shelf", method, "upright", 1, root / method, "bottle", demos=bottle_demos, seed=3)
+        return [EvalConfig(task="bottle_shelf", method=method, pose="upright", trials=1, out=root / method, test_class="bottle", demos=bottle_demos, seed=3)
                 for method in ("lndf", "ndf")]
 
     local = evaluate_many(columns(tmp_path / "local"), workers=2, progress=False)
@@ -101,7 +100,7 @@ def test_a_killed_worker_is_retried_and_a_raising_trial_recorded(tmp_path, ray_c
 
     monkeypatch.setattr(runner, "make_transferer", lambda *args: None)
     monkeypatch.setattr(runner, "run_trial", trial)
-    cfg = EvalConfig("bottle_shelf", "geom", "upright", 4, tmp_path / "ev", "bottle", demos=bottle_demos)
+    cfg = EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=4, out=tmp_path / "ev", test_class="bottle", demos=bottle_demos)
     with RayBackend(max_retries=1) as backend:
         summary = evaluate(cfg, progress=False, backend=backend)
     records = read_records(tmp_path / "ev" / "trials.jsonl")
@@ -116,7 +115,7 @@ def test_a_transferer_that_cannot_be_built_stops_the_run(tmp_path, ray_cluster, 
         raise ParameterError("demos of the wrong task")
 
     monkeypatch.setattr(runner, "make_transferer", build)
-    cfg = EvalConfig("bottle_shelf", "geom", "upright", 2, tmp_path / "ev", "bottle", demos=bottle_demos)
+    cfg = EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=2, out=tmp_path / "ev", test_class="bottle", demos=bottle_demos)
     with RayBackend() as backend, pytest.raises(TaskSetupError, match="wrong task"):
         evaluate(cfg, progress=False, backend=backend)
     assert read_records(tmp_path / "ev" / "trials.jsonl") == {}
@@ -147,7 +146,7 @@ runner.make_transferer = lambda *args: None
 runner.run_trial = slow_trial
 out, demos, address = sys.argv[1:]
 with RayBackend(address) as backend:
-    runner.evaluate(runner.EvalConfig("bottle_shelf", "geom", "upright", 16, Path(out), "bottle", demos=Path(demos)),
+    runner.evaluate(runner.EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=16, out=Path(out), test_class="bottle", demos=Path(demos)),
                     progress=False, backend=backend)
 """
 
@@ -169,7 +168,7 @@ def test_a_killed_driver_resumes_without_redoing_trials(tmp_path, ray_cluster, b
 
     monkeypatch.setattr(runner, "make_transferer", lambda *args: None)
     monkeypatch.setattr(runner, "run_trial", lambda spec, t: _fake_record(spec, run="second"))
-    cfg = EvalConfig("bottle_shelf", "geom", "upright", 16, out, "bottle", demos=bottle_demos)
+    cfg = EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=16, out=out, test_class="bottle", demos=bottle_demos)
     with RayBackend() as backend:
         assert evaluate(cfg, progress=False, backend=backend)["trials"] == 16
     lines = [json.loads(line) for line in log.read_text().splitlines() if line.strip().endswith("}")]
@@ -180,12 +179,11 @@ def test_a_killed_driver_resumes_without_redoing_trials(tmp_path, ray_cluster, b
 
 def test_generate_through_ray_writes_the_local_pools_dataset(tmp_path, ray_cluster, bottle_demos, monkeypatch):
     """Attempts as Ray tasks, kept in attempt order: the same episodes as one local process."""
-    import lndf.dataset.generate as gen
+    import lndf.evaluation.generate as gen
     from lndf.dataset import load_demos
 
     monkeypatch.setattr(runner, "make_transferer", _cheap_factory())
-    cfg = gen.GenerateConfig("bottle_shelf", "bottle", 1, tmp_path / "local", method="geom", demos=bottle_demos,
-                             workers=1, seed=5, max_attempts=3)
+    cfg = gen.GenerateConfig(task="bottle_shelf", test_class="bottle", count=1, out=tmp_path / "local", method="geom", demos=bottle_demos, workers=1, seed=5, max_attempts=3)
     local = gen.generate_dataset(cfg, progress=False)
     with RayBackend() as backend:
         remote = gen.generate_dataset(replace(cfg, out=tmp_path / "ray"), progress=False, backend=backend)
@@ -199,7 +197,7 @@ def test_generate_through_ray_writes_the_local_pools_dataset(tmp_path, ray_clust
 def test_bad_backend_input_is_one_line(tmp_path, monkeypatch, capsys):
     from lndf.cli import main
 
-    base = ["eval", "--task", "bottle_shelf", "--test-class", "bottle", "--trials", "1", "--out", str(tmp_path / "e")]
+    base = ["eval", "column", "--task", "bottle_shelf", "--test-class", "bottle", "--trials", "1", "--out", str(tmp_path / "e")]
     assert main(base + ["--backend", "ray", "--address", "not an address"]) == 2
     assert main(base + ["--address", "auto"]) == 2
     assert main(base + ["--backend", "ray", "--address", "127.0.0.1:1"]) == 2, "no cluster there"

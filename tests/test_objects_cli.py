@@ -6,7 +6,6 @@ import json
 import subprocess
 import sys
 
-import pytest
 import trimesh
 
 from lndf.cli import main

@@ -11,7 +11,7 @@ import trimesh
 from lndf.errors import MeshError, ParameterError
 from lndf.objects.families import make_object
 from lndf.objects.handles import MIN_CLEARANCE_M, HandleSpec, attach_handle
-from lndf.objects.io import ImportOptions, import_mesh, save_mesh
+from lndf.objects.io import import_mesh, save_mesh
 
 
 def _check_handle_result(body, result, handle):

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import lndf.evaluation.runner as runner
 from tests.mesh_corpus import Z_TO_Y_UP, two_part_bottle
 
 
@@ -28,11 +27,10 @@ def user_bottles(tmp_path_factory) -> Path:
 
 
 def test_eval_on_a_folder_of_meshes_runs_every_trial(tmp_path, bottle_demos, user_bottles, cheap_geom):
-    from lndf.evaluation.runner import EvalConfig, evaluate, read_records
+    from lndf.evaluation import EvalConfig, evaluate, read_records
 
     out = tmp_path / "eval"
-    cfg = EvalConfig("bottle_shelf", "geom", "upright", 3, out, objects_dir=user_bottles,
-                     demos=bottle_demos, workers=1, seed=1)
+    cfg = EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=3, out=out, objects_dir=user_bottles, demos=bottle_demos, workers=1, seed=1)
     evaluate(cfg, progress=False)
     records = list(read_records(out / "trials.jsonl").values())
     assert len(records) == 3
@@ -44,12 +42,10 @@ def test_eval_on_a_folder_of_meshes_runs_every_trial(tmp_path, bottle_demos, use
 def test_generate_on_a_folder_of_meshes_ships_and_rebuilds_each_mesh(tmp_path, bottle_demos, user_bottles, cheap_geom):
     import trimesh
 
-    import lndf.dataset.generate as gen
+    import lndf.evaluation.generate as gen
     from lndf.dataset import load_demos
 
-    report = gen.generate_dataset(gen.GenerateConfig("bottle_shelf", None, 1, tmp_path / "gen", method="geom",
-                                                     demos=bottle_demos, workers=1, seed=2, max_attempts=6,
-                                                     objects_dir=user_bottles), progress=False)
+    report = gen.generate_dataset(gen.GenerateConfig(task="bottle_shelf", test_class=None, count=1, out=tmp_path / "gen", method="geom", demos=bottle_demos, workers=1, seed=2, max_attempts=6, objects_dir=user_bottles), progress=False)
     assert report.kept == 1, report.reasons
     assert not [k for k in report.reasons if k.startswith("error")], report.reasons
     (demo,) = load_demos(tmp_path / "gen")

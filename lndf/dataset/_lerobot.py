@@ -2,8 +2,9 @@
 
 lerobot's internals churn between releases; the rest of ``lndf.dataset`` speaks numpy arrays,
 paths and plain dicts, and this module turns them into ``LeRobotDataset`` calls. lerobot is
-imported inside the functions that need it (3-4 s: torch, torchvision, datasets), so the Hub
-token and endpoint checks stay cheap.
+imported inside the functions that need it (it brings torch, torchvision and datasets: seconds
+to import), so what needs none of it (the episode index, the Hub token and endpoint checks)
+stays cheap.
 
 Two lerobot pitfalls are handled here: ``finalize()`` is always called (without it the parquet
 footers are missing and data is silently lost), and a video codec is always named (``"auto"``
@@ -36,6 +37,7 @@ when they are missing, prints a long traceback before falling back to PyAV anywa
 
 
 def codebase_version() -> str:
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets.dataset_metadata import CODEBASE_VERSION
 
     return CODEBASE_VERSION
@@ -44,6 +46,7 @@ def codebase_version() -> str:
 @contextlib.contextmanager
 def _quiet_datasets() -> Iterator[None]:
     """Hide the ``datasets`` library's per-call "Map" progress bars (ours show the real progress)."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from datasets.utils import logging as ds_logging
 
     was = ds_logging.is_progress_bar_enabled()
@@ -62,6 +65,7 @@ def _quiet_ffmpeg() -> Iterator[None]:
     lerobot's encoders hand logging back to FFmpeg's own callback after each video
     (``restore_default_callback``), which prints everything to the terminal; that hand-back
     is held off while we write."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     import av.logging
 
     previous = av.logging.get_level()
@@ -84,6 +88,7 @@ def _no_image_embedding(features: dict) -> Iterator[None]:
     ``image`` columns (videos are separate files), so without them it returns its input
     unchanged; skipping it is what makes exports reach hundreds of frames per second.
     """
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets import dataset_writer
 
     if any(f["dtype"] == "image" for f in features.values()) or not hasattr(dataset_writer, "embed_images"):
@@ -103,9 +108,11 @@ def episode_index(local_dir: Path):
     ``Dataset.from_parquet``, which writes an Arrow copy into the ``datasets`` cache and checks
     each of the hundreds of stats columns for decoding, to drop them after: 1-2 s on every open
     and append, most of a studio Record. The same rows, columns and features (tested)."""
-    import datasets
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     import pyarrow as pa
     import pyarrow.parquet as pq
+
+    import datasets
 
     paths = sorted((Path(local_dir) / "meta" / "episodes").glob("*/*.parquet"))
     if not paths:
@@ -117,6 +124,7 @@ def episode_index(local_dir: Path):
 @contextlib.contextmanager
 def _fast_episode_index() -> Iterator[None]:
     """lerobot's metadata reads its episode table with ``episode_index`` while the block runs."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets import dataset_metadata
 
     if not hasattr(dataset_metadata, "load_episodes"):
@@ -131,6 +139,7 @@ def _fast_episode_index() -> Iterator[None]:
 
 
 def _encoders(features: dict, video_codec: str | None):
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.configs.video import DepthEncoderConfig, RGBEncoderConfig
 
     rgb = depth = None
@@ -175,6 +184,7 @@ def _writing(ds: LeRobotDataset, root: Path, features: dict) -> Iterator[LeRobot
 def writer(root: Path, repo_id: str, fps: int, features: dict, *, robot_type: str, video_codec: str | None
            ) -> Iterator[LeRobotDataset]:
     """A new dataset at ``root`` (which must not exist) that is finalized however the block ends."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     rgb, depth = _encoders(features, video_codec)
@@ -188,6 +198,7 @@ def writer(root: Path, repo_id: str, fps: int, features: dict, *, robot_type: st
 @contextlib.contextmanager
 def appender(root: Path, repo_id: str, features: dict, *, video_codec: str | None) -> Iterator[LeRobotDataset]:
     """``LeRobotDataset.resume`` on the local dataset at ``root``, finalized however the block ends."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     rgb, depth = _encoders(features, video_codec)
@@ -217,6 +228,7 @@ def write_episode(ds: LeRobotDataset, columns: dict[str, np.ndarray], task: str)
 def open_dataset(root: Path, repo_id: str, episodes: list[int] | None = None) -> LeRobotDataset:
     """Read-only ``LeRobotDataset`` of a local folder (callers check the folder first: lerobot
     falls back to downloading from the Hub when local files are missing)."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     with _quiet_datasets(), _fast_episode_index():
@@ -225,6 +237,7 @@ def open_dataset(root: Path, repo_id: str, episodes: list[int] | None = None) ->
 
 def read_columns(ds: LeRobotDataset, keys: list[str]) -> dict[str, np.ndarray]:
     """Whole columns of the frame table as numpy arrays ((N,) or (N, D)), in row order."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     import pyarrow as pa
 
     table = ds.hf_dataset.data
@@ -250,12 +263,14 @@ def episode_video_frames(ds: LeRobotDataset, key: str, row_indices: np.ndarray) 
 
 
 def hub_endpoint() -> str:
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from huggingface_hub import constants
 
     return constants.ENDPOINT
 
 
 def hub_token() -> str | None:
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from huggingface_hub import get_token
 
     return get_token()
@@ -263,6 +278,7 @@ def hub_token() -> str | None:
 
 @contextlib.contextmanager
 def _hub_errors(action: str, repo_id: str) -> Iterator[None]:
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     import httpx
     from huggingface_hub.errors import (
         HfHubHTTPError,
@@ -295,6 +311,7 @@ def _first_line(exc: BaseException) -> str:
 
 def whoami(repo_id: str) -> str:
     """The token's user name (a cheap check that the Hub is reachable and accepts the token)."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from huggingface_hub import HfApi
 
     with _hub_errors("push", repo_id):
@@ -315,6 +332,7 @@ def push(root: Path, repo_id: str, *, branch: str | None, private: bool, tags: l
 
 def download(repo_id: str, root: Path, revision: str | None = None) -> None:
     """Download a v3.0 dataset from the Hub into ``root`` (all files, the lndf side table included)."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     with _hub_errors("download", repo_id):
@@ -327,6 +345,7 @@ def download(repo_id: str, root: Path, revision: str | None = None) -> None:
 
 def delete_episodes(root: Path, repo_id: str, episode_indices: list[int], out: Path) -> None:
     """lerobot's ``delete_episodes`` (what ``lerobot-edit-dataset`` runs) into a new folder ``out``."""
+    # lazy: lerobot and the Hub client take seconds to import (see the module docstring)
     import logging
 
     from lerobot.datasets.dataset_tools import delete_episodes as _delete

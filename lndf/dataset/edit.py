@@ -6,7 +6,10 @@ import os
 import shutil
 from pathlib import Path
 
-from lndf.dataset import layout
+from lndf.dataset import _lerobot, layout
+from lndf.dataset.export import move_into_place, new_output_folder
+from lndf.dataset.load import attach_side_table
+from lndf.dataset.side_table import repo_id_of
 
 __all__ = ["delete_episodes"]
 
@@ -15,15 +18,11 @@ def delete_episodes(dataset_dir: str | os.PathLike, episode_indices: list[int], 
     """A copy of the dataset without ``episode_indices`` at ``out_dir`` (which must not exist):
     lerobot's ``delete_episodes`` (what ``lerobot-edit-dataset`` runs), then the side table
     carried over; written through a temporary folder."""
-    from lndf.dataset import _lerobot
-    from lndf.dataset.export import move_into_place, new_output_folder
-    from lndf.dataset.load import _repo_id, attach_side_table
-
     src, out = Path(dataset_dir), Path(out_dir)
     layout.check_lndf_features(src, layout.read_info(src))
     tmp = new_output_folder(out)
     try:
-        _lerobot.delete_episodes(src, _repo_id(src), sorted({int(i) for i in episode_indices}), tmp)
+        _lerobot.delete_episodes(src, repo_id_of(src), sorted({int(i) for i in episode_indices}), tmp)
         attach_side_table(tmp, [src])
         move_into_place(tmp, out, overwrite=False)
     except BaseException:

@@ -12,18 +12,28 @@ import json
 import os
 import shutil
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from lndf.dataset import layout
+from lndf.dataset import _lerobot, layout, render
+from lndf.dataset.card import readme
 from lndf.dataset.errors import DatasetError, FeatureMismatchError, SideTableError
+from lndf.dataset.load import dataset_info
+from lndf.dataset.shipped import SHIPPED_COUNT, SHIPPED_IMAGE_SIZE, SHIPPED_SEED, ShipConfig, shipped_repo_id
+from lndf.dataset.side_table import side_table, write_side_table
+from lndf.demos.generate import generate_oracle_demos
 from lndf.demos.record import Demo
+from lndf.geometry import matrix_from_quat_wxyz, quat_wxyz_from_matrix, quats_wxyz_sign_continuous, rot6d_from_matrix
+from lndf.sim.cameras import WRIST_CAMERA
 from lndf.sim.trajectory import PHASES
+from lndf.tasks import TASKS, get_task
 
-__all__ = ["export_demos", "append_demos", "episode_uid", "jsonable", "write_side_table", "side_rows_for",
-           "camera_names", "ALL_CAMERAS"]
+__all__ = ["export_demos", "append_demos", "episode_uid", "jsonable",
+           "camera_names", "ALL_CAMERAS", "write_shipped"]
 
 ALL_CAMERAS = "all"
 """Camera spec for the demos' scene cameras (the four reference cameras) plus the wrist camera."""
@@ -109,8 +119,6 @@ def camera_names(demos: Sequence[Demo], cameras: Sequence[str] | str) -> list[st
     """Camera names to render: ``"all"`` (or ``["all"]``) is the first demo's scene cameras plus
     the wrist camera on the gripper (``lndf.sim.cameras.WRIST_CAMERA``); other names must be
     among those."""
-    from lndf.sim.cameras import WRIST_CAMERA
-
     names = [cameras] if isinstance(cameras, str) else list(cameras)
     if ALL_CAMERAS in names:
         if len(names) > 1:
@@ -132,13 +140,6 @@ def _frame_columns(demo: Demo, uid: int, rotation: str = "quat") -> dict[str, np
     policy regressing them must never see the target jump to the antipode): along the
     episode, and the action's beside the state's of the same frame. With ``rotation="rot6d"``
     those features carry each rotation matrix's first two columns instead."""
-    from lndf.geometry import (
-        matrix_from_quat_wxyz,
-        quat_wxyz_from_matrix,
-        quats_wxyz_sign_continuous,
-        rot6d_from_matrix,
-    )
-
     t = demo.trajectory
     n = len(t)
     T_tcp = np.asarray(t.T_world_tcp, dtype=np.float64)
@@ -185,8 +186,6 @@ def task_instruction(task: str) -> str:
     """The natural-language task string stored per frame (what language-conditioned policies
     read), e.g. "grasp a mug by its rim and hang it by the handle on the rack peg"; the task id
     stays in the side table."""
-    from lndf.tasks import TASKS
-
     return TASKS[task].description if task in TASKS else task
 
 
@@ -212,50 +211,6 @@ def _side_row(demo: Demo, episode_index: int, uid: int, mesh_file: str) -> dict:
         "num_frames": len(t), "cloud_world": np.asarray(demo.cloud_world, dtype=np.float64).reshape(-1),
         "record_json": json.dumps(jsonable(record), allow_nan=True),
     }
-
-
-def write_side_table(root: Path, rows: list[dict], meta: dict) -> None:
-    """Write ``lndf/episodes.parquet`` and ``lndf/format.json`` (each to a temp name, then renamed)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    side = root / layout.SIDE_DIR
-    side.mkdir(parents=True, exist_ok=True)
-    f64 = pa.list_(pa.float64())
-    schema = pa.schema([
-        ("episode_index", pa.int64()), ("episode_uid", pa.int64()), ("task", pa.string()), ("object_id", pa.string()),
-        ("object_class", pa.string()), ("object_mesh", pa.string()), ("scale", pa.float64()),
-        ("pose_kind", pa.string()), ("T_world_obj_start", f64), ("T_world_tcp_grasp", f64),
-        ("T_world_obj_place", f64), ("T_world_fixture", f64), ("success", pa.bool_()), ("grasp_success", pa.bool_()),
-        ("place_success", pa.bool_()), ("num_frames", pa.int64()), ("cloud_world", f64), ("record_json", pa.string()),
-    ])
-    rows = sorted(rows, key=lambda r: r["episode_index"])
-    clouds = [np.asarray(r["cloud_world"], dtype=np.float64).reshape(-1) for r in rows]
-    offsets = np.concatenate([[0], np.cumsum([len(c) for c in clouds])]).astype(np.int32)
-    cloud_column = pa.ListArray.from_arrays(pa.array(offsets), pa.array(np.concatenate(clouds) if clouds else []))
-    others = pa.schema([f for f in schema if f.name != "cloud_world"])
-    table = pa.Table.from_pylist([{k: v for k, v in r.items() if k != "cloud_world"} for r in rows], schema=others)
-    table = table.append_column("cloud_world", cloud_column.cast(f64)).select(schema.names)
-    tmp = root / (layout.SIDE_TABLE + ".tmp")
-    pq.write_table(table, tmp, compression="zstd")
-    os.replace(tmp, root / layout.SIDE_TABLE)
-    tmp = root / (layout.FORMAT_FILE + ".tmp")
-    tmp.write_text(json.dumps(meta, indent=1))
-    os.replace(tmp, root / layout.FORMAT_FILE)
-
-
-def side_rows_for(root: Path) -> list[dict]:
-    """The side table's rows as dicts; ``cloud_world`` as a flat float64 array (fast for big clouds)."""
-    import pyarrow.parquet as pq
-
-    table = pq.read_table(root / layout.SIDE_TABLE)
-    clouds = table.column("cloud_world").combine_chunks()
-    values = clouds.values.to_numpy(zero_copy_only=False)
-    offsets = clouds.offsets.to_numpy()
-    rows = table.drop_columns(["cloud_world"]).to_pylist()
-    for i, row in enumerate(rows):
-        row["cloud_world"] = values[offsets[i]:offsets[i + 1]]
-    return rows
 
 
 def _pid_alive(pid: int) -> bool:
@@ -315,11 +270,6 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
                     cameras: list[str], width: int, height: int, depth: bool, progress: bool,
                     rotation: str = "quat") -> list[dict]:
     """Frames of ``demos`` into the open lerobot writer ``ds``, meshes into ``root``; the side rows."""
-    from tqdm import tqdm
-
-    from lndf.dataset import _lerobot
-    from lndf.dataset.render import object_mesh, render_episode
-
     rows, uids = [], set(known_uids)
     bar = tqdm(total=sum(len(d.trajectory) for d in demos), desc="export", unit="frame", disable=not progress)
     for i, demo in enumerate(demos):
@@ -331,7 +281,7 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
         # A dataset written before a feature existed keeps its schema when appended to.
         columns = {k: v for k, v in columns.items() if k in ds.meta.features}
         if cameras:
-            for cam, frames in render_episode(demo, cameras, width, height, depth).items():
+            for cam, frames in render.render_episode(demo, cameras, width, height, depth).items():
                 columns[layout.IMAGE_PREFIX + cam] = frames["rgb"]
                 if depth:
                     columns[layout.DEPTH_PREFIX + cam] = frames["depth"]
@@ -340,7 +290,7 @@ def _write_episodes(ds, demos: Sequence[Demo], root: Path, *, first_index: int, 
         rel = layout.mesh_file(str(demo.object_ref.get("object_id") or f"object_{index:06d}"))
         if not (root / rel).exists():
             (root / rel).parent.mkdir(parents=True, exist_ok=True)
-            object_mesh(demo.object_ref, dataset_dir=demo.source_dir).export(root / rel)
+            render.object_mesh(demo.object_ref, dataset_dir=demo.source_dir).export(root / rel)
         rows.append(_side_row(demo, index, uid, rel))
         bar.update(len(demo.trajectory))
     bar.close()
@@ -370,10 +320,6 @@ def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: 
     6-D representation) in the policy features (``lndf.dataset.layout``). ``fps`` defaults to the
     demos' recorded rate (it must match).
     """
-    from lndf.dataset import _lerobot
-    from lndf.dataset.card import readme
-    from lndf.dataset.render import announce_no_rgb, rgb_available
-
     out = Path(out_dir)
     layout.check_repo_id(repo_id)
     layout.policy_names(rotation)
@@ -387,9 +333,9 @@ def export_demos(demos: Sequence[Demo], out_dir: str | os.PathLike, *, repo_id: 
     if cameras:
         if not (16 <= width <= 1920 and 16 <= height <= 1080):
             raise DatasetError(f"image_size {image_size} must be within 16x16 .. 1920x1080 pixels")
-        ok, why = rgb_available()
+        ok, why = render.rgb_available()
         if not ok:
-            announce_no_rgb(why)
+            render.announce_no_rgb(why)
             cameras = []
     nq, nv = demos[0].trajectory.qpos.shape[1], demos[0].trajectory.qvel.shape[1]
     depth = bool(depth and cameras)
@@ -420,10 +366,6 @@ def append_demos(dataset_dir: str | os.PathLike, demos: Sequence[Demo], *, progr
     The dataset is copied to a temporary sibling, appended to with ``LeRobotDataset.resume``
     and swapped into place, so an interrupted append leaves the original as it was.
     """
-    from lndf.dataset import _lerobot
-    from lndf.dataset.card import readme
-    from lndf.dataset.load import side_table
-
     folder = Path(dataset_dir)
     if folder.parent.is_dir():
         remove_stale_temps(folder)
@@ -444,9 +386,7 @@ def append_demos(dataset_dir: str | os.PathLike, demos: Sequence[Demo], *, progr
     width, height = meta.get("image_size") or (0, 0)
     rotation = meta.get("rotation", "quat")
     if cameras:
-        from lndf.dataset.render import rgb_available
-
-        ok, why = rgb_available()
+        ok, why = render.rgb_available()
         if not ok:
             raise DatasetError(f"{folder} stores RGB video of {', '.join(cameras)} but MuJoCo cannot render here "
                                f"({why}); append on a machine with GL (MUJOCO_GL=egl or osmesa)")
@@ -469,3 +409,19 @@ def append_demos(dataset_dir: str | os.PathLike, demos: Sequence[Demo], *, progr
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return folder
+
+
+def write_shipped(cfg: ShipConfig) -> dict[str, dict]:
+    """Generate and write the datasets; per task: path, episodes, frames, MB and seconds."""
+    for task in cfg.tasks:
+        get_task(task)  # an unknown task fails before anything is generated
+    report = {}
+    for task in cfg.tasks:
+        t0 = time.perf_counter()
+        demos = generate_oracle_demos(task, SHIPPED_COUNT, SHIPPED_SEED)
+        out = export_demos(demos, Path(cfg.out) / task, repo_id=shipped_repo_id(task),
+                           cameras="all" if cfg.video else (), image_size=SHIPPED_IMAGE_SIZE, overwrite=True)
+        info = dataset_info(out)
+        report[task] = {"path": str(out), "episodes": info["episodes"], "frames": info["frames"],
+                        "size_mb": info["size_mb"], "seconds": round(time.perf_counter() - t0, 1)}
+    return report

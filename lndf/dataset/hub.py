@@ -13,9 +13,13 @@ import re
 import shutil
 from pathlib import Path
 
-from lndf.dataset import layout
+from lndf.dataset import _lerobot, layout
+from lndf.dataset.card import card_description
 from lndf.dataset.errors import DatasetError, HubError
+from lndf.dataset.export import move_into_place, new_output_folder
 from lndf.dataset.layout import check_repo_id
+from lndf.dataset.load import dataset_info
+from lndf.dataset.side_table import side_rows_for
 
 __all__ = ["push_dataset", "download_dataset"]
 
@@ -24,10 +28,6 @@ def push_dataset(dataset_dir: str | os.PathLike, repo_id: str, *, private: bool 
                  license: str = "apache-2.0") -> str:
     """Upload ``dataset_dir`` to the dataset repo ``repo_id`` (created if needed) on ``branch``
     (default: main) and tag it ``v3.0``; returns the repo's URL."""
-    from lndf.dataset import _lerobot
-    from lndf.dataset.card import card_description
-    from lndf.dataset.load import dataset_info
-
     folder = Path(dataset_dir)
     check_repo_id(repo_id)
     if branch is not None and not re.match(r"^[A-Za-z0-9][A-Za-z0-9._/-]{0,99}$", branch):
@@ -42,7 +42,6 @@ def push_dataset(dataset_dir: str | os.PathLike, repo_id: str, *, private: bool 
     description = ""
     if summary["lndf"]:
         tags += sorted(summary["task_names"])
-        from lndf.dataset.export import side_rows_for
 
         rows = side_rows_for(folder)
         description = card_description({
@@ -58,9 +57,6 @@ def push_dataset(dataset_dir: str | os.PathLike, repo_id: str, *, private: bool 
 def download_dataset(repo_id: str, out_dir: str | os.PathLike, *, revision: str | None = None) -> Path:
     """Download the dataset repo into ``out_dir`` (which must not exist), through a temporary
     folder, so a failed download leaves nothing behind."""
-    from lndf.dataset import _lerobot
-    from lndf.dataset.export import move_into_place, new_output_folder
-
     check_repo_id(repo_id)
     out = Path(out_dir)
     tmp = new_output_folder(out)

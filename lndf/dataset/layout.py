@@ -45,10 +45,12 @@ import re
 from pathlib import Path
 
 from lndf.dataset.errors import (
+    DatasetError,
     DatasetVersionError,
     FeatureMismatchError,
     NotADatasetError,
 )
+from lndf.demos.record import OBJECTS_DIR, mesh_file
 
 __all__ = ["FORMAT", "SIDE_DIR", "SIDE_TABLE", "FORMAT_FILE", "OBJECTS_DIR", "STATE_NAMES", "ENV_STATE_NAMES", "ACTION_NAMES",
            "ROTATIONS", "policy_names",
@@ -59,7 +61,6 @@ CODEBASE_VERSION = "v3.0"
 SIDE_DIR = "lndf"
 SIDE_TABLE = "lndf/episodes.parquet"
 FORMAT_FILE = "lndf/format.json"
-OBJECTS_DIR = "lndf/objects"
 IMAGE_PREFIX = "observation.images."
 DEPTH_PREFIX = "observation.depth."
 ROBOT_TYPE = "lndf_parallel_gripper"
@@ -84,7 +85,6 @@ def policy_names(rotation: str = "quat") -> dict[str, list[str]]:
         return {"observation.state": [*STATE_NAMES[:3], *(f"tcp_{r}" for r in _ROT6D), STATE_NAMES[-1]],
                 "observation.environment_state": [*ENV_STATE_NAMES[:3], *(f"obj_{r}" for r in _ROT6D)],
                 "action": [*ACTION_NAMES[:3], *(f"target_tcp_{r}" for r in _ROT6D), ACTION_NAMES[-1]]}
-    from lndf.dataset.errors import DatasetError
 
     raise DatasetError(f"rotation {rotation!r} is not one of {', '.join(ROTATIONS)}")
 
@@ -125,16 +125,9 @@ _REPO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,95}/[A-Za-z0-9][A-Za-z0-9._
 
 def check_repo_id(repo_id: str) -> str:
     """``repo_id`` if it is a valid Hub dataset id USER/NAME, else a ``DatasetError``."""
-    from lndf.dataset.errors import DatasetError
-
     if not _REPO_ID.match(repo_id or "") or ".." in repo_id or repo_id.endswith((".git", ".")):
         raise DatasetError(f"repo id {repo_id!r} must look like USER/NAME (letters, digits, '-', '_', '.')")
     return repo_id
-
-
-def mesh_file(object_id: str) -> str:
-    """The side table's mesh path of an object (a file name safe on every file system)."""
-    return f"{OBJECTS_DIR}/{re.sub(r'[^A-Za-z0-9._-]', '_', object_id)}.obj"
 
 
 def read_info(folder: str | Path) -> dict:

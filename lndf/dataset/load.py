@@ -10,35 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-from lndf.dataset import layout
+from lndf.dataset import _lerobot, layout
 from lndf.dataset.errors import SideTableError
+from lndf.dataset.side_table import repo_id_of, side_table, write_side_table
 from lndf.demos.record import Demo
+from lndf.sim.cameras import Camera
+from lndf.sim.checks import PlaceResult
+from lndf.sim.trajectory import Trajectory
 
-__all__ = ["load_demos", "dataset_info", "attach_side_table", "object_mesh_path", "side_table"]
-
-
-def _repo_id(folder: Path) -> str:
-    fmt = folder / layout.FORMAT_FILE
-    if fmt.is_file():
-        return json.loads(fmt.read_text()).get("repo_id", f"local/{folder.name}")
-    return f"local/{folder.name}"
-
-
-def side_table(folder: Path) -> tuple[list[dict], dict]:
-    from lndf.dataset.export import side_rows_for
-
-    if not (folder / layout.SIDE_TABLE).is_file() or not (folder / layout.FORMAT_FILE).is_file():
-        old = folder.with_name(folder.name + "_old")
-        hint = (f" ({old} looks like the original: run 'lndf dataset attach {folder} --source {old}')"
-                if (old / layout.SIDE_TABLE).is_file() else
-                f"; if a lerobot tool rebuilt it from another dataset, run 'lndf dataset attach {folder} --source SRC'")
-        raise SideTableError(f"{folder} has the lndf frame features but no side table ({layout.SIDE_TABLE}); "
-                             f"lerobot's edit tools do not copy it{hint}")
-    meta = json.loads((folder / layout.FORMAT_FILE).read_text())
-    if meta.get("format") != layout.FORMAT:
-        raise SideTableError(f"{folder / layout.FORMAT_FILE}: unknown format {meta.get('format')!r} "
-                             f"(this lndf reads {layout.FORMAT})")
-    return side_rows_for(folder), meta
+__all__ = ["load_demos", "dataset_info", "attach_side_table", "object_mesh_path"]
 
 
 def _T(flat) -> np.ndarray | None:
@@ -63,17 +43,12 @@ def load_demos(dataset_dir: str | os.PathLike, episodes: list[int] | None = None
     Episodes are matched to the side table by ``lndf.episode_uid``, so a dataset renumbered by
     lerobot's tools (with the side table carried over by ``attach_side_table``) still loads.
     """
-    from lndf.dataset import _lerobot
-    from lndf.sim.cameras import Camera
-    from lndf.sim.checks import PlaceResult
-    from lndf.sim.trajectory import Trajectory
-
     folder = Path(dataset_dir)
     info = layout.read_info(folder)
     layout.check_lndf_features(folder, info)
     rows, meta = side_table(folder)
     by_uid = {r["episode_uid"]: r for r in rows}
-    ds = _lerobot.open_dataset(folder, _repo_id(folder), episodes)
+    ds = _lerobot.open_dataset(folder, repo_id_of(folder), episodes)
     keys = ["episode_index", "frame_index", *layout.LNDF_FEATURES]
     cols = _lerobot.read_columns(ds, keys)
     phases = meta["phases"]
@@ -159,9 +134,6 @@ def attach_side_table(dataset_dir: str | os.PathLike, sources: list[str | os.Pat
     ``lndf.episode_uid`` and re-keyed by the new ``episode_index``; the object meshes are copied.
     Returns the number of episodes attached.
     """
-    from lndf.dataset import _lerobot
-    from lndf.dataset.export import write_side_table
-
     folder = Path(dataset_dir)
     info = layout.read_info(folder)
     layout.check_lndf_features(folder, info)
@@ -175,7 +147,7 @@ def attach_side_table(dataset_dir: str | os.PathLike, sources: list[str | os.Pat
             src_of[r["episode_uid"]] = src
     if meta is None:
         raise SideTableError("attach_side_table: give at least one source dataset")
-    ds = _lerobot.open_dataset(folder, _repo_id(sources[0] if sources else folder))
+    ds = _lerobot.open_dataset(folder, repo_id_of(sources[0] if sources else folder))
     cols = _lerobot.read_columns(ds, ["episode_index", "frame_index", "lndf.episode_uid"])
     new_rows = []
     for ep, idx in sorted(_episode_rows(cols).items()):
@@ -191,5 +163,5 @@ def attach_side_table(dataset_dir: str | os.PathLike, sources: list[str | os.Pat
             shutil.copyfile(src_of[uid] / row["object_mesh"], tmp)
             os.replace(tmp, dst_mesh)
         new_rows.append(row)
-    write_side_table(folder, new_rows, dict(meta, repo_id=_repo_id(Path(sources[0]))))
+    write_side_table(folder, new_rows, dict(meta, repo_id=repo_id_of(Path(sources[0]))))
     return len(new_rows)

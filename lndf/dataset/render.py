@@ -4,11 +4,19 @@ from __future__ import annotations
 
 import sys
 
+import mujoco
 import numpy as np
 import trimesh
 
 from lndf.dataset.errors import DatasetError
 from lndf.demos.record import Demo
+from lndf.errors import LndfError
+from lndf.geometry import quat_wxyz_from_matrix
+from lndf.objects.ref import ObjectRef
+from lndf.sim import cameras
+from lndf.sim.cameras import WRIST_CAMERA, DepthRenderer, wrist_camera
+from lndf.sim.scene import GROUP_FIXTURES, GROUP_GRIPPER, GROUP_OBJECT_VISUAL, Scene, SceneConfig, SimObject
+from lndf.tasks import get_task
 
 __all__ = ["object_mesh", "rgb_available", "render_episode", "announce_no_rgb"]
 
@@ -18,9 +26,6 @@ def object_mesh(object_ref: dict, dataset_dir=None) -> trimesh.Trimesh:
     ``ObjectRef.mesh``, which rebuilds exactly the simulated object (a mesh file with its import
     options, an attached handle); ``dataset_dir``: where to find the shipped copy of a mesh whose
     source file is gone."""
-    from lndf.errors import LndfError
-    from lndf.objects.ref import ObjectRef
-
     try:
         return ObjectRef.from_dict(object_ref).mesh(dataset_dir=dataset_dir)
     except LndfError as exc:
@@ -29,8 +34,6 @@ def object_mesh(object_ref: dict, dataset_dir=None) -> trimesh.Trimesh:
 
 def rgb_available() -> tuple[bool, str]:
     """Whether MuJoCo can render RGB here (an offscreen GL context), and why not."""
-    from lndf.sim import cameras
-
     if cameras.gl_available():
         return True, ""
     return False, str(cameras._GL_STATE.get("why", "no GL context"))
@@ -48,10 +51,6 @@ def render_episode(demo: Demo, camera_names: list[str], width: int, height: int,
     is ``width`` x ``height``. ``lndf.sim.cameras.WRIST_CAMERA`` names the camera on the
     gripper (unless the demo has a camera of that name): its pose follows each frame's TCP.
     """
-    from lndf.sim.cameras import WRIST_CAMERA, wrist_camera
-    from lndf.sim.scene import Scene, SceneConfig, SimObject
-    from lndf.tasks import get_task
-
     by_name = {c.name: c for c in demo.cameras}
     unknown = [n for n in camera_names if n not in by_name and n != WRIST_CAMERA]
     if unknown:
@@ -66,12 +65,6 @@ def render_episode(demo: Demo, camera_names: list[str], width: int, height: int,
     scene = Scene(sim_obj, config)
     renderer = None
     try:
-        import mujoco
-
-        from lndf.geometry import quat_wxyz_from_matrix
-        from lndf.sim.cameras import DepthRenderer
-        from lndf.sim.scene import GROUP_FIXTURES, GROUP_GRIPPER, GROUP_OBJECT_VISUAL
-
         m, d = scene.model, scene.data
         qpos = demo.trajectory.qpos
         if qpos.shape[1] != m.nq:

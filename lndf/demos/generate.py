@@ -3,19 +3,20 @@ trajectories, observed by the four reference cameras."""
 
 from __future__ import annotations
 
-
 import numpy as np
+from tqdm import tqdm
 
-from lndf.errors import LndfError, ParameterError
 from lndf.demos.oracle import grasp_candidates, placement_candidates
 from lndf.demos.record import Demo, build_demo
+from lndf.errors import LndfError, ParameterError
+from lndf.objects.families import make_object
 from lndf.objects.ref import ObjectRef
 from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
 from lndf.sim.checks import GraspResult, PlaceResult, grasp_check, place_check
-from lndf.sim.poses import POSE_KINDS, sample_object_pose, sample_scale
+from lndf.sim.poses import sample_object_pose, sample_scale
 from lndf.sim.scene import Scene, SceneConfig, SimObject
 from lndf.sim.trajectory import simulate_trajectory
-from lndf.tasks import Task, get_task
+from lndf.tasks import POSE_KINDS, Task, get_task
 
 __all__ = ["oracle_grasp", "oracle_grasps", "oracle_placement", "oracle_placements", "oracle_demo", "generate_oracle_demos", "TRAIN_SEED_LIMIT"]
 
@@ -70,8 +71,6 @@ def oracle_demo(task: Task | str, object_seed: int, rng: np.random.Generator, *,
                 category: str | None = None, backend: str = "auto", scene_config: SceneConfig | None = None
                 ) -> tuple[Demo | None, str]:
     """One verified demo for ``task`` on object ``object_seed`` (or None and why not)."""
-    from lndf.objects.families import make_object
-
     task = get_task(task) if isinstance(task, str) else task
     if pose_kind not in POSE_KINDS:
         raise ParameterError(f"unknown pose kind {pose_kind!r}; choose one of {', '.join(POSE_KINDS)}")
@@ -134,7 +133,6 @@ def generate_oracle_demos(task: str, count: int, seed: int, *, pose_kind: str = 
         raise ParameterError(f"count must be >= 1, got {count}")
     if seed < 0:
         raise ParameterError(f"seed must be >= 0, got {seed}")
-    from tqdm import tqdm
 
     demos = []
     for i in tqdm(range(count), desc=f"oracle demos {task}", unit="demo", disable=not progress):

@@ -7,16 +7,21 @@ On disk it is an episode of a LeRobot v3.0 dataset (``lndf.dataset.export_demos`
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lndf.geometry import invert_T, transform_points
+from lndf.objects.ref import ObjectRef
 from lndf.sim.cameras import Camera
+from lndf.sim.scene import fixture_frame
 from lndf.sim.trajectory import Trajectory
+from lndf.tasks import get_task
 
-__all__ = ["Demo", "build_demo"]
+__all__ = ["Demo", "OBJECTS_DIR", "build_demo", "mesh_file"]
 
 
 @dataclass
@@ -46,22 +51,26 @@ class Demo:
     @property
     def object(self):
         """The ``ObjectRef`` of ``object_ref``: ``demo.object.mesh()`` rebuilds the simulated object."""
-        from lndf.objects.ref import ObjectRef
-
         return ObjectRef.from_dict(self.object_ref)
 
     @property
     def T_obj_tcp_grasp(self) -> np.ndarray:
-        from lndf.geometry import invert_T
-
         return invert_T(self.T_world_obj_start) @ self.T_world_tcp_grasp
 
     @property
     def cloud_obj(self) -> np.ndarray:
         """The observed cloud in the object's frame at the start."""
-        from lndf.geometry import invert_T, transform_points
-
         return transform_points(invert_T(self.T_world_obj_start), self.cloud_world)
+
+
+OBJECTS_DIR = "lndf/objects"
+"""Folder of a LeRobot dataset that holds the meshes of its non-procedural objects."""
+
+
+def mesh_file(object_id: str) -> str:
+    """Where a dataset ships an object's mesh (``OBJECTS_DIR``/a file name safe on every file
+    system); a demo names it, so the dataset rebuilds the object where the source is gone."""
+    return f"{OBJECTS_DIR}/{re.sub(r'[^A-Za-z0-9._-]', '_', object_id)}.obj"
 
 
 def build_demo(task: str, obj, *, pose_kind: str, T_world_obj_start: np.ndarray, cloud_world: np.ndarray,
@@ -73,10 +82,6 @@ def build_demo(task: str, obj, *, pose_kind: str, T_world_obj_start: np.ndarray,
     ``obj`` is the ``ObjectRef`` of the simulated object; the fixture frame comes from the task.
     An object that is not a plain procedural one (a mesh file, or a handle attached) also names
     where a dataset ships its mesh, so the dataset still rebuilds it where the source is gone."""
-    from lndf.dataset.layout import mesh_file
-    from lndf.sim.scene import fixture_frame
-    from lndf.tasks import get_task
-
     if obj.kind != "procedural" or obj.handle is not None:
         obj = obj.with_shipped_mesh(mesh_file(obj.object_id))
     return Demo(task=task, object_ref=obj.to_dict(), pose_kind=pose_kind,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import socket
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -70,8 +71,6 @@ def check_address(address: str | None) -> None:
 
 def _probe(address: str, timeout_s: float = 5.0) -> None:
     """Refuse within ``timeout_s`` a HOST:PORT where nothing listens (Ray itself retries for minutes)."""
-    import socket
-
     host, _, port = address.removeprefix("ray://").rpartition(":")
     try:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
@@ -82,6 +81,7 @@ def _probe(address: str, timeout_s: float = 5.0) -> None:
 
 def _import_ray():
     try:
+        # optional extra: Ray (lndf-studio[cluster]) loads only for --backend ray
         import ray
     except ImportError:
         raise ParameterError(f"--backend ray needs Ray, which is not installed here: {INSTALL_HINT}") from None
@@ -104,6 +104,7 @@ def _run(fn: Callable[[Any, Any], Any], box: tuple, arg: Any) -> Any:
     ref, code_path = box
     key = ref.hex()
     if key not in _SHARED:
+        # optional extra: Ray (lndf-studio[cluster]) loads only for --backend ray
         import ray
 
         if code_path is not None and (here := _cpu.code_path(TORCH_THREADS)) != code_path:

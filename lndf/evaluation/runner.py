@@ -9,148 +9,42 @@
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import os
 import statistics
 import sys
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import matplotlib
+import matplotlib.pyplot as plt
+from tqdm import tqdm
+
 from lndf import _cpu
 from lndf.errors import LndfError, ParameterError
-from lndf.evaluation.paper import paper_value, render_table
+from lndf.evaluation._ray_backend import RayBackend, TaskSetupError
+from lndf.evaluation.config import BackendConfig, EvalConfig, SuiteConfig
+from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value, render_table
 from lndf.evaluation.trial import TrialSpec, run_trial
+from lndf.model import default_checkpoint_path, read_checkpoint
+from lndf.tasks import FIELD_METHODS, get_task
+from lndf.transfer.clearance import ClearanceConfig
+from lndf.transfer.factory import WORKER_TORCH_THREADS, load_task_demos, make_transferer
+from lndf.transfer.geom import GeomConfig
+from lndf.transfer.optimizer import PoseOptimizerConfig
+from lndf.transfer.transfer import optimizer_config_for
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
 
     from lndf.evaluation._ray_backend import RayBackend
 
-__all__ = ["EvalConfig", "evaluate", "evaluate_many", "gather", "load_task_demos", "make_transferer", "plot_table1",
-           "open_backend", "read_records", "remote_transferer", "shared_context", "summarise", "write_report"]
-
-
-@dataclass(frozen=True)
-class EvalConfig:
-    task: str
-    method: str
-    pose: str
-    trials: int
-    out: Path
-    test_class: str | None = None
-    objects_dir: Path | None = None
-    demos: Path | None = None
-    checkpoint: Path | None = None
-    workers: int = 2
-    seed: int = 0
-    split: str = "test"
-    """Objects of ``test_class`` from its "test" split, or "val": held-out train-split seeds for
-    choosing between models."""
-    clearance: bool = False
-    """Move predicted poses out of collision with the observed cloud and the fixture before
-    they are checked (``lndf.transfer.clearance``). Off: the poses are executed as the method
-    predicts them, the protocol of the shipped Table I records."""
-
-    def validate(self) -> None:
-        from lndf.objects.families import CATEGORIES
-        from lndf.sim.poses import POSE_KINDS
-        from lndf.tasks import get_task
-        from lndf.transfer.transfer import METHODS
-
-        get_task(self.task)
-        if self.method not in METHODS:
-            raise ParameterError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        if self.pose not in POSE_KINDS:
-            raise ParameterError(f"unknown pose {self.pose!r}; choose one of {', '.join(POSE_KINDS)}")
-        if (self.test_class is None) == (self.objects_dir is None):
-            raise ParameterError("give exactly one of --test-class or --objects")
-        if self.test_class is not None and self.test_class not in CATEGORIES:
-            raise ParameterError(f"unknown test class {self.test_class!r}; choose one of {', '.join(CATEGORIES)}")
-        if self.objects_dir is not None:
-            from lndf.evaluation.trial import _mesh_files
-
-            if not Path(self.objects_dir).is_dir() or not _mesh_files(str(self.objects_dir)):
-                raise ParameterError(f"{self.objects_dir}: no mesh files (obj/stl/ply/glb/off) in this folder")
-        if self.split not in ("test", "val"):
-            raise ParameterError(f"unknown split {self.split!r}; choose test or val")
-        if self.trials < 1 or self.workers < 1:
-            raise ParameterError("trials and workers must be >= 1")
-        if self.checkpoint is not None and not Path(self.checkpoint).is_file():
-            raise ParameterError(f"{self.checkpoint}: no such checkpoint file")
-
-
-def _default_demo_dir(task: str) -> Path:
-    """The cached default demos. Pinned runs keep their own copy: demos generated with numpy's
-    AVX-512 loops differ (one mug demo of ten is placed differently on an AVX-512 Xeon), so an
-    unpinned cache would give a pinned run other records than another machine's."""
-    root = os.environ.get("LNDF_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "lndf")
-    suffix = "" if _cpu.state().mode == "off" else "-avx2"
-    return Path(root) / "demos" / f"{task}-oracle-seed0-n10{suffix}"
-
-
-def load_task_demos(task: str, demos: Path | None = None) -> list:
-    """Demos from a LeRobot dataset; by default the task's 10 oracle demos (seed 0): the dataset
-    shipped in the repository's ``datasets/`` (``lndf demos ship`` regenerates it), or, where
-    there is none (an installed package), generated once into the cache as a dataset."""
-    from lndf.dataset import export_demos, load_demos
-    from lndf.demos.shipped import shipped_demo_dir
-
-    if demos is not None:
-        return load_demos(demos)
-    shipped = shipped_demo_dir(task)
-    if shipped is not None:
-        return load_demos(shipped)
-    folder = _default_demo_dir(task)
-    if not (folder / "meta" / "info.json").is_file():
-        from lndf.demos.generate import generate_oracle_demos
-
-        print(f"generating the default oracle demos for {task} into {folder} (once)")
-        export_demos(generate_oracle_demos(task, 10, 0), folder, repo_id=f"local/{task}_oracle", overwrite=True)
-    return load_demos(folder)
-
-
-WORKER_TORCH_THREADS = 1
-"""torch threads per worker process; part of a column's CPU code path."""
-
-
-def make_transferer(task: str, method: str, demos: str | Path | Sequence | None = None,
-                    checkpoint: str | Path | bytes | None = None, seed: int = 0, clearance: bool = False):
-    """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
-    unless given; ``demos`` may be the loaded demos and ``checkpoint`` the file's bytes, as a
-    Ray worker gets them from the object store), collision clearance on or off,
-    single-threaded torch (one per worker process; Geom's Open3D threads are
-    ``GeomConfig.threads``, also one)."""
-    import torch
-
-    from lndf.transfer.clearance import ClearanceConfig
-    from lndf.transfer.transfer import FIELD_METHODS, Transferer
-
-    torch.set_num_threads(WORKER_TORCH_THREADS)
-    model = None
-    if method in FIELD_METHODS:
-        from lndf.model import load_model
-
-        model = _model_from_bytes(checkpoint) if isinstance(checkpoint, bytes) else load_model(checkpoint, kind=method)
-    if not isinstance(demos, (list, tuple)):
-        demos = load_task_demos(task, None if demos is None else Path(demos))
-    return Transferer(task, demos, method, model, seed=seed, clearance=ClearanceConfig(enabled=clearance))
-
-
-def _model_from_bytes(data: bytes):
-    """The network of a checkpoint file's bytes (checked by ``read_checkpoint`` on the driver)."""
-    import io
-
-    import torch
-
-    from lndf.model import build_model
-
-    payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
-    model = build_model(payload["model_kind"], payload["model_config"])
-    model.load_state_dict(payload["state_dict"])
-    return model.eval()
+__all__ = ["evaluate", "evaluate_many", "evaluate_suite", "gather", "plot_table1", "open_backend", "read_records",
+           "remote_transferer", "shared_context", "summarise", "write_report"]
 
 
 def shared_context(task: str, method: str, demos: Path | None, checkpoint: Path | None, seed: int,
@@ -158,12 +52,8 @@ def shared_context(task: str, method: str, demos: Path | None, checkpoint: Path 
     """What a remote worker needs to build a transferer without the driver's files: the loaded
     demos, the checkpoint's bytes (checked here), and the functions that build the transferer
     and run a trial (looked up now, so a replaced ``make_transferer`` travels too)."""
-    from lndf.transfer.transfer import FIELD_METHODS
-
     data = None
     if method in FIELD_METHODS:
-        from lndf.model import default_checkpoint_path, read_checkpoint
-
         path = Path(checkpoint) if checkpoint is not None else default_checkpoint_path(method)
         read_checkpoint(path)
         data = path.read_bytes()
@@ -175,8 +65,6 @@ def remote_transferer(ctx: dict):
     """The transferer of a shared context, built on a worker's first task and kept with it; a
     transferer that cannot be built stops the run (``TaskSetupError``)."""
     if "transferer" not in ctx:
-        from lndf.evaluation._ray_backend import TaskSetupError
-
         try:
             ctx["transferer"] = ctx["build"](*ctx["args"])
         except LndfError as exc:
@@ -234,8 +122,6 @@ def read_records(path: Path) -> dict[int, dict]:
 
 
 def summarise(cfg: EvalConfig, records: list[dict]) -> dict:
-    from lndf.tasks import get_task
-
     task = get_task(cfg.task)
     n = len(records)
     frac = lambda xs: round(sum(xs) / len(xs), 4) if xs else None  # noqa: E731
@@ -260,10 +146,7 @@ def summarise(cfg: EvalConfig, records: list[dict]) -> dict:
 
 
 def _bar_chart(summary: dict, path: Path) -> None:
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     metrics = [m for m in ("grasp", "place", "overall") if summary.get(m) is not None]
     ours = [summary[m] for m in metrics]
@@ -285,12 +168,8 @@ def _bar_chart(summary: dict, path: Path) -> None:
 
 def plot_table1(summaries: list[dict], pose: str, methods, path: Path) -> None:
     """Overall success per Table I column, one bar per method, the paper's values as ticks."""
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value
 
     index = {(s["method"], s["task"], s["test_class"]): s for s in summaries if s["pose"] == pose}
     fig, ax = plt.subplots(figsize=(12, 3.8))
@@ -346,19 +225,11 @@ def write_report(cfg: EvalConfig, records: list[dict]) -> dict:
 def _method_settings(cfg: EvalConfig) -> dict:
     """What a trial's outcome depends on besides the config: the network's weights (a content
     hash) and the transfer settings, so a resumed run never mixes two models or two settings."""
-    import hashlib
-
-    from lndf.tasks import get_task
-    from lndf.transfer.clearance import ClearanceConfig
-    from lndf.transfer.geom import GeomConfig
-    from lndf.transfer.transfer import optimizer_config_for
-
     # Only when on: folders written before clearance existed hold runs without it.
     clearance = {"clearance": asdict(ClearanceConfig())} if cfg.clearance else {}
     if cfg.method == "geom":
         return {"geom": asdict(GeomConfig()), **clearance,
                 "registration": "once per demo, shared by grasp and place; ICP fitness picks"}
-    from lndf.model import default_checkpoint_path
 
     ckpt = Path(cfg.checkpoint) if cfg.checkpoint is not None else default_checkpoint_path(cfg.method)
     kinds = ("grasp", "place") if get_task(cfg.task).has_place else ("grasp",)
@@ -369,11 +240,6 @@ def _method_settings(cfg: EvalConfig) -> dict:
 def _same_settings(stored: dict, current: dict) -> bool:
     """Equal, except that a transfer setting added after ``stored`` was written counts as equal
     while it has its default value (new settings default to the old behaviour)."""
-    from dataclasses import fields
-
-    from lndf.transfer.geom import GeomConfig
-    from lndf.transfer.optimizer import PoseOptimizerConfig
-
     defaults = {f.name: f.default for cls in (PoseOptimizerConfig, GeomConfig) for f in fields(cls)}
 
     def filled(old, new):
@@ -438,8 +304,6 @@ def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True,
     so an interrupted run leaves the columns evenly grown, and no worker idles at the end of a
     column while another finishes it. Records land here only, as they finish, whichever the
     backend. A column's report is written when its last trial lands."""
-    from tqdm import tqdm
-
     if workers < 1 and backend is None:
         raise ParameterError("workers must be >= 1")
     checked = [_prepare(cfg) for cfg in cfgs]  # every config is checked before any trial runs
@@ -519,15 +383,9 @@ def _finished(cfg: EvalConfig, done: dict[int, dict]) -> list[dict]:
 def open_backend(kind: str, address: str | None = None):
     """``with open_backend(kind, address) as backend:`` gives None for "local" (the process pool)
     or an entered ``RayBackend`` for "ray" (the cluster at ``address``, or a local Ray)."""
-    import contextlib
-
+    BackendConfig(backend=kind, address=address).validate()  # type: ignore[arg-type]
     if kind == "local":
-        if address is not None:
-            raise ParameterError(f"--address {address} is for --backend ray: add --backend ray or leave --address out")
         return contextlib.nullcontext(None)
-    if kind != "ray":
-        raise ParameterError(f"unknown backend {kind!r}; choose local or ray")
-    from lndf.evaluation._ray_backend import RayBackend
 
     return RayBackend(address)
 
@@ -536,3 +394,24 @@ def evaluate(cfg: EvalConfig, progress: bool = True, backend: RayBackend | None 
     """Run (or resume) the evaluation described by ``cfg`` (on ``backend``'s Ray cluster if
     given); returns the summary."""
     return evaluate_many([cfg], cfg.workers, progress, backend)[0]
+
+
+def evaluate_suite(cfg: SuiteConfig, progress: bool = True, backend: RayBackend | None = None) -> tuple[str, list[dict]]:
+    """Run (or with ``report_only`` only gather) every column of ``cfg``; writes table1.md,
+    table1.json and one table1_<pose>.png under ``cfg.out``. Returns the Markdown table and the
+    column summaries."""
+    cfg.validate()
+    columns = cfg.columns()
+    if cfg.report_only:
+        summaries = [s for s in map(gather, columns) if s is not None]
+    else:
+        summaries = evaluate_many(columns, cfg.workers, progress=progress, backend=backend)
+    if not summaries:
+        raise ParameterError(f"{cfg.out}: no finished trials to report")
+    table = render_table(summaries, poses=cfg.poses, methods=cfg.methods)
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    _atomic_write(cfg.out / "table1.md", table + "\n")
+    _atomic_write(cfg.out / "table1.json", json.dumps(summaries, indent=1))
+    for pose in cfg.poses:
+        plot_table1(summaries, pose, cfg.methods, cfg.out / f"table1_{pose}.png")
+    return table, summaries

@@ -12,13 +12,21 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lndf.demos.oracle import grasp_candidates, placement_candidates
 from lndf.errors import LndfError
 from lndf.geometry import rotation_angle_deg
+from lndf.objects.families import make_object
+from lndf.objects.formats import mesh_files
+from lndf.objects.ref import ObjectRef
+from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+from lndf.sim.checks import grasp_check, place_check
+from lndf.sim.poses import sample_object_pose, sample_scale
+from lndf.sim.scene import Scene, SceneConfig, SimObject
+from lndf.tasks import get_task
 
 __all__ = ["TrialSpec", "TrialWorld", "sample_world", "run_trial", "TEST_SEED_BASE", "VAL_SEED_BASE",
            "TEST_POOL"]
@@ -57,27 +65,16 @@ def _trial_rng(spec: TrialSpec) -> tuple[np.random.Generator, np.random.Generato
 
 def _sample_object(spec: TrialSpec, rng: np.random.Generator):
     """(SimObject, ProceduralObject or None, ObjectRef) of the trial's object."""
-    from lndf.objects.families import make_object
-    from lndf.objects.ref import ObjectRef
-    from lndf.sim.poses import sample_scale
-    from lndf.sim.scene import SimObject
-
     scale = sample_scale(rng)
     if spec.objects_dir is not None:
-        files = _mesh_files(spec.objects_dir)
+        files = mesh_files(spec.objects_dir)
         path = files[int(rng.integers(len(files)))]
         ref = ObjectRef.from_file(path.resolve(), scale)
-        return ref.sim_object(), None, ref
+        return SimObject.from_ref(ref), None, ref
     seed = (TEST_SEED_BASE if spec.split == "test" else VAL_SEED_BASE) + int(rng.integers(TEST_POOL))
     obj = make_object(spec.test_class, seed)
     return (SimObject.from_procedural(obj, scale), obj,
             ObjectRef.procedural(spec.test_class, seed, scale, object_id=obj.object_id))
-
-
-def _mesh_files(folder: str) -> list[Path]:
-    from lndf.objects.io import READ_FORMATS
-
-    return sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in READ_FORMATS)
 
 
 def _nearest_pose_error(T_world: np.ndarray, candidates_world: list[np.ndarray], symmetric_z: bool) -> dict:
@@ -114,11 +111,6 @@ class TrialWorld:
 def sample_world(spec: TrialSpec) -> TrialWorld:
     """Sample the trial's object, scale and pose, build its scene and capture the 4-camera
     cloud. The caller closes ``world.scene``."""
-    from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-    from lndf.sim.poses import sample_object_pose
-    from lndf.sim.scene import Scene, SceneConfig
-    from lndf.tasks import get_task
-
     task = get_task(spec.task)
     world_rng, method_rng = _trial_rng(spec)
     sim_obj, proc, object_ref = _sample_object(spec, world_rng)
@@ -132,10 +124,6 @@ def sample_world(spec: TrialSpec) -> TrialWorld:
 
 def run_trial(spec: TrialSpec, transferer) -> dict[str, Any]:
     """Run one trial with a prepared ``Transferer`` (demos encoded, network loaded)."""
-    from lndf.demos.oracle import grasp_candidates, placement_candidates
-    from lndf.sim.checks import grasp_check, place_check
-    from lndf.tasks import get_task
-
     task = get_task(spec.task)
     t0 = time.perf_counter()
     world = sample_world(spec)

@@ -9,36 +9,13 @@ All share one interface::
     out.descriptors                           # (B, ..., D), unit length; out.occupancy_logits (B, ...)
 """
 
-from lndf.model.checkpoint import (
-    CHECKPOINT_FORMAT_VERSION,
-    MODEL_KINDS,
-    CheckpointError,
-    build_model,
-    default_checkpoint_path,
-    load_model,
-    read_checkpoint,
-    save_checkpoint,
-)
-from lndf.model.elndf_net import ELNDFConfig, ELNDFNet
-from lndf.model.field import FieldOutput, Latent
-from lndf.model.lndf_net import LNDFConfig, LNDFNet
-from lndf.model.ndf_net import NDFConfig, NDFNet
+from lndf._lazy import lazy_exports
 
-__all__ = [
-    "CHECKPOINT_FORMAT_VERSION",
-    "MODEL_KINDS",
-    "CheckpointError",
-    "ELNDFConfig",
-    "ELNDFNet",
-    "FieldOutput",
-    "Latent",
-    "LNDFConfig",
-    "LNDFNet",
-    "NDFConfig",
-    "NDFNet",
-    "build_model",
-    "default_checkpoint_path",
-    "load_model",
-    "read_checkpoint",
-    "save_checkpoint",
-]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "checkpoint": ("CHECKPOINT_FORMAT_VERSION", "MODEL_KINDS", "CheckpointError", "build_model", "default_checkpoint_path",
+        "load_model", "read_checkpoint", "save_checkpoint",),
+    "elndf_net": ("ELNDFConfig", "ELNDFNet",),
+    "field": ("FieldOutput", "Latent",),
+    "lndf_net": ("LNDFConfig", "LNDFNet",),
+    "ndf_net": ("NDFConfig", "NDFNet",),
+})

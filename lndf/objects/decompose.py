@@ -16,10 +16,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Literal, Sequence
 
+import coacd
 import numpy as np
+import shapely
 import trimesh
+from scipy.spatial import ConvexHull
+from shapely.geometry import box
+from tqdm import tqdm
 
 from lndf.errors import GeometryError, MeshError
+from lndf.objects.handles import tube_mesh
 
 _CACHE_FORMAT = 1
 
@@ -62,8 +68,6 @@ def mesh_hash(mesh: trimesh.Trimesh) -> str:
 
 
 def cache_key(mesh: trimesh.Trimesh, params: CoacdParams) -> str:
-    import coacd
-
     blob = json.dumps({"mesh": mesh_hash(mesh), "params": asdict(params), "coacd": coacd.__version__ if hasattr(coacd, "__version__") else "1", "format": _CACHE_FORMAT}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
@@ -91,8 +95,6 @@ def _load_hulls(path: Path) -> list[trimesh.Trimesh]:
 
 
 def _run_coacd(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams) -> list[tuple[np.ndarray, np.ndarray]]:
-    import coacd
-
     coacd.set_log_level("error")
     kwargs = asdict(params)
     parts = coacd.run_coacd(coacd.Mesh(vertices, faces), **kwargs)
@@ -126,8 +128,6 @@ def _decompose_job(args):
 def decompose_many(meshes: Sequence[trimesh.Trimesh], params: CoacdParams | None = None, workers: int = 2,
                    cache_dir: Path | None = None, progress: bool = True) -> list[list[trimesh.Trimesh]]:
     """Decompose several meshes in worker processes (coacd holds the GIL)."""
-    from tqdm import tqdm
-
     params = params or CoacdParams()
     jobs = [(m.vertices, m.faces, params, cache_dir) for m in meshes]
     if workers <= 1 or len(jobs) <= 1:
@@ -143,9 +143,6 @@ def decompose_many(meshes: Sequence[trimesh.Trimesh], params: CoacdParams | None
 def _bands(polygon, tol_m: float) -> list[np.ndarray]:
     """Split a profile polygon into convex (r, z) quadrilaterals by horizontal cuts, then
     merge vertically stacked ones while the merged piece stays within ``tol_m`` of convex."""
-    import shapely
-    from shapely.geometry import box
-
     simple = polygon.simplify(tol_m, preserve_topology=True)
     zs = np.unique(np.round(np.asarray(simple.exterior.coords)[:, 1], 9))
     pieces: list[list[np.ndarray]] = []
@@ -228,8 +225,6 @@ def revolved_convex_parts(obj, tol_m: float = 6e-4) -> list[trimesh.Trimesh]:
 
 
 def _tube_point_sets(handle) -> list[np.ndarray]:
-    from lndf.objects.handles import tube_mesh
-
     line = handle.embedded_line
     ring_count = len(line)
     tube = tube_mesh(line, handle.tube_radius_m)
@@ -252,8 +247,6 @@ def handle_hulls(handle) -> list[trimesh.Trimesh]:
 
 def _hull(points: np.ndarray) -> trimesh.Trimesh:
     """Convex hull as a closed, outward-facing triangle mesh (qhull, triangulated output)."""
-    from scipy.spatial import ConvexHull
-
     points = np.unique(np.round(points, 7), axis=0)
     qh = ConvexHull(points, qhull_options="Qt")
     faces = qh.simplices.copy()

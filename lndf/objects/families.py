@@ -16,10 +16,18 @@ import trimesh
 from shapely.geometry import Point, Polygon, box
 
 from lndf.errors import GeometryError, ParameterError
-from lndf.objects.handles import MIN_CLEARANCE_M, HandleGeometry, HandleSpec, ProfileWall, TubeSolid, design_handle, union_with_handle
+from lndf.objects.handles import (
+    MIN_CLEARANCE_M,
+    HandleGeometry,
+    HandleSpec,
+    ProfileWall,
+    TubeSolid,
+    design_handle,
+    union_with_handle,
+)
 from lndf.objects.profile import RevolvedProfile, mirrored, right_half, smooth_section
+from lndf.tasks import CATEGORIES
 
-CATEGORIES = ("mug", "bowl", "bottle", "bowl_handle", "bottle_handle")
 TRAIN_CATEGORIES = ("mug", "bowl", "bottle")
 """The handle variants are test-only (as in the paper)."""
 _CATEGORY_CODE = {name: i for i, name in enumerate(CATEGORIES)}

@@ -12,21 +12,19 @@ import os
 import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
+import pymeshfix
 import trimesh
+from scipy.spatial import cKDTree
 
 from lndf.errors import MeshError, ParameterError
+from lndf.objects.formats import READ_FORMATS, WRITE_FORMATS, Units, UpAxis
 
-READ_FORMATS = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
-WRITE_FORMATS = (".obj", ".stl", ".ply", ".glb")
 UNIT_SCALES = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 _TYPICAL_SIZE_M = 0.15
 """Tabletop objects are a few centimetres to a metre; the unit guess aims near this."""
 
-Units = Literal["auto", "m", "cm", "mm", "in"]
-UpAxis = Literal["auto", "z", "y"]
 
 
 @dataclass(frozen=True)
@@ -203,8 +201,6 @@ def rotation_residual(mesh: trimesh.Trimesh, axis: int, samples: int = 20000, qu
     axis (through the fitted centre) to the unturned surface, averaged over a few angles. Small
     (under 1 %) for a mug, bowl or bottle about its up axis, handle or not, noisy base or not;
     several per cent about any other axis. Deterministic (fixed sampling seed)."""
-    from scipy.spatial import cKDTree
-
     points, _ = trimesh.sample.sample_surface(mesh, samples, seed=0)
     points = np.asarray(points, dtype=np.float64)
     others = [i for i in range(3) if i != axis]
@@ -274,7 +270,6 @@ def _close_component(part: trimesh.Trimesh, done: list[str]) -> trimesh.Trimesh 
         trimesh.repair.fill_holes(part)
     if part.is_watertight:
         return part
-    import pymeshfix
 
     open_edges = _open_edges(part)
 

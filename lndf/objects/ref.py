@@ -3,7 +3,7 @@
 A demo, an evaluation trial and a dataset episode name their object with one of these: a
 procedural object (class and seed) or a user's mesh file (with the import options it was read
 with), either optionally with a handle attached (the ``HandleSpec`` fields as requested), at a
-uniform scale. ``mesh()`` rebuilds the canonical, unscaled mesh; ``sim_object()`` the scaled
+uniform scale. ``mesh()`` rebuilds the canonical, unscaled mesh; ``lndf.sim.SimObject.from_ref`` the scaled
 object with collision hulls. The same reference always gives the same vertices, bit for bit.
 
 On disk (a dataset's side table, a session) it is the plain dict of ``to_dict()``;
@@ -21,6 +21,9 @@ from typing import Any, Literal
 import trimesh
 
 from lndf.errors import MeshError, ParameterError
+from lndf.objects.families import make_object
+from lndf.objects.handles import HandleSpec, attach_handle
+from lndf.objects.io import ImportOptions, import_mesh, require_watertight
 
 __all__ = ["ObjectRef"]
 
@@ -69,8 +72,6 @@ class ObjectRef:
                    object_id: str | None = None) -> "ObjectRef":
         """A procedural object; ``object_id`` defaults to the family's id (+ "-h" with a handle)."""
         if object_id is None:
-            from lndf.objects.families import make_object
-
             object_id = make_object(category, int(seed)).object_id + ("-h" if handle is not None else "")
         return ObjectRef("procedural", category, int(seed), float(scale), object_id,
                          handle=None if handle is None else dict(handle))
@@ -139,16 +140,14 @@ class ObjectRef:
 
     def mesh_and_repair(self, base_dir=None, dataset_dir=None) -> tuple[trimesh.Trimesh, Any]:
         """``mesh()`` and the ``ImportReport`` of the mesh file (None for procedural objects)."""
-        mesh, report, _, _ = self._build(base_dir, dataset_dir)
+        mesh, report, _, _ = self.build_parts(base_dir, dataset_dir)
         return mesh, report
 
-    def _build(self, base_dir=None, dataset_dir=None):
+    def build_parts(self, base_dir=None, dataset_dir=None):
         """(mesh, import report, attached HandleGeometry, ProceduralObject), the last three
         None where they do not apply."""
         report, procedural, handle = None, None, None
         if self.kind == "procedural":
-            from lndf.objects.families import make_object
-
             procedural = make_object(str(self.category), int(self.seed))
             mesh = procedural.mesh.copy()
         else:
@@ -163,40 +162,9 @@ class ObjectRef:
             mesh, report = _import_cached(str(path), self.import_options)
             mesh = mesh.copy()
         if self.handle is not None:
-            from lndf.objects.handles import HandleSpec, attach_handle
-
             mesh, handle = attach_handle(mesh, HandleSpec(**self.handle))
         return mesh, report, handle, procedural
 
-    def sim_object(self, base_dir: str | os.PathLike | None = None, dataset_dir: str | os.PathLike | None = None):
-        """The scaled ``SimObject``: exact collision hulls and landmarks for a procedural object
-        (with an attached handle: the body's exact hulls plus the tube's), coacd for a mesh file."""
-        from lndf.sim.scene import SimObject
-
-        if self.kind == "procedural" and self.handle is None:
-            from lndf.objects.families import make_object
-
-            return SimObject.from_procedural(make_object(str(self.category), int(self.seed)), float(self.scale))
-        import numpy as np
-
-        from lndf.sim.scene import scale_landmarks
-
-        mesh, _, handle, procedural = self._build(base_dir, dataset_dir)
-        hulls, landmarks = None, None
-        if procedural is not None:
-            from lndf.objects.decompose import handle_hulls, revolved_convex_parts
-
-            hulls = revolved_convex_parts(procedural) + handle_hulls(handle)
-            for h in hulls:
-                h.apply_scale(float(self.scale))
-            # The body's landmarks hold; the handle is the attached one (what the oracle grasps).
-            landmarks = dict(procedural.landmarks, handle=handle.to_json(),
-                             max_radius_m=float(np.max(np.linalg.norm(mesh.vertices[:, :2], axis=1))))
-        mesh.apply_scale(float(self.scale))
-        sim = SimObject.from_mesh(mesh, self.object_id, hulls)
-        sim.category, sim.scale = self.category, float(self.scale)
-        sim.landmarks = scale_landmarks(landmarks, float(self.scale))
-        return sim
 
 
 _IMPORT_CACHE: dict[tuple, tuple[trimesh.Trimesh, Any]] = {}
@@ -205,8 +173,6 @@ _IMPORT_CACHE: dict[tuple, tuple[trimesh.Trimesh, Any]] = {}
 def _import_cached(path: str, options: dict[str, Any] | None):
     """``import_mesh`` + ``require_watertight``, memoised on the file's identity (path, size, mtime)
     and the options: a user mesh is read once per process, not once per episode."""
-    from lndf.objects.io import ImportOptions, import_mesh, require_watertight
-
     st = os.stat(path)
     key = (path, st.st_size, st.st_mtime_ns, tuple(sorted((options or {}).items())))
     if key not in _IMPORT_CACHE:

@@ -18,10 +18,12 @@ from pathlib import Path
 from typing import Any, Iterator, Literal
 
 import trimesh
+from tqdm import tqdm
 
 from lndf.errors import LndfError, ParameterError
-from lndf.objects.families import CATEGORIES, ProceduralObject, make_object
+from lndf.objects.families import ProceduralObject, make_object
 from lndf.objects.io import save_mesh
+from lndf.tasks import CATEGORIES
 
 Split = Literal["train", "test"]
 SPLIT_SIZE = 1_000_000
@@ -130,8 +132,6 @@ def generate_set(category: str, count: int, seed: int, split: Split, out: str | 
                  progress: bool = True) -> ObjectSet:
     """Generate ``count`` objects of ``category`` into ``out`` (built in a temporary folder
     beside it and renamed into place, so ``out`` is never left half-written)."""
-    from tqdm import tqdm
-
     if category not in CATEGORIES:
         raise ParameterError(f"unknown category {category!r}; choose one of {', '.join(CATEGORIES)}")
     if mesh_format not in ("ply", "obj", "stl", "glb"):

@@ -16,11 +16,11 @@ import trimesh
 
 from lndf.errors import ParameterError
 from lndf.geometry import make_T, random_rotation, rotation_about_axis
+from lndf.tasks import POSE_KINDS
 
-__all__ = ["POSE_KINDS", "SCALE_RANGE", "PoseSample", "sample_scale",
+__all__ = ["SCALE_RANGE", "PoseSample", "sample_scale",
            "sample_object_pose"]
 
-POSE_KINDS = ("upright", "arbitrary")
 SCALE_RANGE = (0.95, 1.05)
 WORKSPACE_HALF_M = 0.03
 ARBITRARY_CLEARANCE_M = (0.15, 0.25)

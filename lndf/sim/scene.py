@@ -10,12 +10,14 @@ fixtures 2, gripper 4, object 8; the gripper never collides with itself.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
 import numpy as np
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from lndf.errors import GeometryError, ParameterError
 from lndf.geometry import (
@@ -26,7 +28,10 @@ from lndf.geometry import (
     rotation_about_axis,
     transform_points,
 )
-from lndf.sim.cameras import Camera, DepthImage, DepthRenderer, fuse_cloud
+from lndf.objects.decompose import collision_hulls, handle_hulls, revolved_convex_parts
+from lndf.objects.families import make_object
+from lndf.objects.ref import ObjectRef
+from lndf.sim.cameras import Camera, DepthImage, DepthRenderer, fuse_cloud, resolve_backend
 from lndf.sim.gripper import (
     CLOSE_COMMAND,
     FINGER_SPEED_M_S,
@@ -144,8 +149,6 @@ class SimObject:
     @staticmethod
     def from_procedural(obj, scale: float = 1.0, hulls: list[trimesh.Trimesh] | None = None) -> "SimObject":
         """A ``ProceduralObject`` scaled isotropically about its canonical origin."""
-        from lndf.objects.decompose import collision_hulls
-
         if not 0.2 <= scale <= 5.0:
             raise ParameterError(f"scale must be in [0.2, 5], got {scale}")
         base_hulls = hulls if hulls is not None else collision_hulls(obj)
@@ -162,10 +165,32 @@ class SimObject:
     @staticmethod
     def from_mesh(mesh: trimesh.Trimesh, name: str, hulls: list[trimesh.Trimesh] | None = None) -> "SimObject":
         """Any mesh (metres, its own frame); hulls from coacd (cached) unless given."""
-        from lndf.objects.decompose import collision_hulls
-
         return SimObject(name, mesh, hulls if hulls is not None else collision_hulls(mesh), None, None, 1.0,
                          {"kind": "mesh"})
+
+    @staticmethod
+    def from_ref(ref: ObjectRef, base_dir: str | os.PathLike | None = None,
+                 dataset_dir: str | os.PathLike | None = None) -> "SimObject":
+        """The scaled object an ``ObjectRef`` names: exact collision hulls and landmarks for a
+        procedural object (with an attached handle: the body's exact hulls plus the tube's), coacd
+        for a mesh file. ``base_dir`` resolves a relative mesh path; ``dataset_dir`` finds a mesh
+        that a dataset ships."""
+        if ref.kind == "procedural" and ref.handle is None:
+            return SimObject.from_procedural(make_object(str(ref.category), int(ref.seed)), float(ref.scale))
+        mesh, _, handle, procedural = ref.build_parts(base_dir, dataset_dir)
+        hulls, landmarks = None, None
+        if procedural is not None:
+            hulls = revolved_convex_parts(procedural) + handle_hulls(handle)
+            for h in hulls:
+                h.apply_scale(float(ref.scale))
+            # The body's landmarks hold; the handle is the attached one (what the oracle grasps).
+            landmarks = dict(procedural.landmarks, handle=handle.to_json(),
+                             max_radius_m=float(np.max(np.linalg.norm(mesh.vertices[:, :2], axis=1))))
+        mesh.apply_scale(float(ref.scale))
+        sim = SimObject.from_mesh(mesh, ref.object_id, hulls)
+        sim.category, sim.scale = ref.category, float(ref.scale)
+        sim.landmarks = scale_landmarks(landmarks, float(ref.scale))
+        return sim
 
 
 _LENGTH_KEYS = {"radius", "wall_thickness", "length", "tube_radius_m", "clearance_m", "opening_m",
@@ -440,8 +465,6 @@ class Scene:
     def follow_tcp_path(self, positions: np.ndarray, rotations: np.ndarray, on_step=None) -> None:
         """Step once per row of ``positions`` (n, 3) / ``rotations`` (n, 3, 3), moving the mocap
         target there first (vectorised: no per-step pose validation)."""
-        from scipy.spatial.transform import Rotation
-
         positions = np.asarray(positions, dtype=np.float64)
         rotations = np.asarray(rotations, dtype=np.float64)
         if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(rotations))):
@@ -547,8 +570,6 @@ class Scene:
 
     # -- cameras -----------------------------------------------------------------------
     def renderer(self, backend: str = "auto", prefer: str = "gl") -> DepthRenderer:
-        from lndf.sim.cameras import resolve_backend
-
         chosen = resolve_backend(backend, prefer)
         if chosen not in self._renderers:
             self._renderers[chosen] = DepthRenderer(self.model, chosen,

@@ -30,10 +30,12 @@ import numpy as np
 import torch
 import trimesh
 from scipy.spatial.transform import Rotation
+from tqdm import tqdm
 
 from lndf.errors import GeometryError, LndfError, ParameterError
 from lndf.geometry import invert_T, make_T, random_rotation, transform_points
 from lndf.objects.families import TRAIN_CATEGORIES, ProceduralObject, make_object
+from lndf.sim.cameras import object_cloud_standalone, reference_cameras
 
 __all__ = [
     "CloudFn",
@@ -138,8 +140,6 @@ class DataConfig:
 
 def camera_cloud(mesh: trimesh.Trimesh, T_world_obj: np.ndarray, seed: int) -> np.ndarray:
     """The object as the four reference cameras (320x240) see it, aimed at the object's centre."""
-    from lndf.sim.cameras import object_cloud_standalone, reference_cameras
-
     centre_world = transform_points(T_world_obj, mesh.bounds.mean(axis=0)[None])[0]
     cameras = reference_cameras(centre_world, 320, 240)
     return object_cloud_standalone(mesh, T_world_obj, cameras, seed=seed)
@@ -275,7 +275,6 @@ def generate_shards(cfg: DataConfig, root: str | os.PathLike, *, cloud_fn: Cloud
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
     n_shards = -(-cfg.num_samples // cfg.shard_size)
     todo = [s for s in range(n_shards) if not (out / f"shard_{s:05d}.npz").exists()]
-    from tqdm import tqdm
 
     bar = tqdm(total=cfg.num_samples, desc=f"data {out.name}", unit="sample", disable=not progress,
                initial=(n_shards - len(todo)) * cfg.shard_size if todo else cfg.num_samples)

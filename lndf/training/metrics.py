@@ -24,10 +24,11 @@ import numpy as np
 import torch
 import trimesh
 from torch import nn
+from tqdm import tqdm
 
+from lndf.errors import ParameterError
 from lndf.geometry import make_T, random_rotation, transform_points
 from lndf.objects.families import ProceduralObject, make_object
-from lndf.errors import ParameterError
 from lndf.training.data import VAL_SEED_RANGE, CloudFn, camera_cloud, surface_cloud
 
 __all__ = ["EvalConfig", "landmark_points", "evaluate_model", "format_metrics"]
@@ -120,7 +121,6 @@ def evaluate_model(model: nn.Module, cfg: EvalConfig = EvalConfig(), *, cloud_fn
     seeds = [start + cfg.first_seed + i for i in range(cfg.objects_per_category)]
     ious, cosines, same = [], [], []
     per_cat: dict[str, list[float]] = {}
-    from tqdm import tqdm
 
     jobs = [(c, s) for c in ("mug", "bowl", "bottle") for s in seeds]
     for category, seed in tqdm(jobs, desc="eval objects", disable=not progress):

@@ -25,9 +25,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 from lndf import _cpu
 from lndf.errors import LndfError, ParameterError
@@ -151,10 +154,7 @@ def _write_rows(path: Path, fields: tuple[str, ...], rows: list[dict[str, Any]])
 
 
 def _plot(out_dir: Path, train_rows: list[dict], val_rows: list[dict]) -> None:
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     steps = np.array([int(r["step"]) for r in train_rows])
@@ -236,7 +236,6 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, resume: bool = False, device
         _write_rows(out_dir / "val.csv", VAL_FIELDS, val_rows)
         _plot(out_dir, train_rows, val_rows)
 
-    from tqdm import tqdm
 
     bar = tqdm(range(start, cfg.steps), initial=start, total=cfg.steps, desc=f"train {cfg.model}",
                unit="step", disable=not progress)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
+import open3d as o3d
 
 from lndf.errors import ParameterError
 
@@ -69,8 +70,6 @@ class PreparedCloud:
 
 
 def _o3d():
-    import open3d as o3d
-
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     return o3d
 

@@ -8,13 +8,15 @@ channel-last and each interpolated vector is a weighted sum of 8 volume rows, wh
 ``embedding_bag`` computes in one kernel (faster here than the CSR sparse product it replaced);
 three more weight rows per point (the derivatives of the weights along x, y, z) give the field's
 spatial Jacobian in the same call, and the backward is a dot product with it. Measured in
-``scripts/bench_transfer.py``.
+``benchmarks/transfer.py``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.ndimage import distance_transform_edt
+from scipy.spatial import cKDTree
 
 __all__ = ["GridField", "trilinear"]
 
@@ -104,8 +106,6 @@ class GridField:
         grid = torch.stack([xx, yy, zz], -1).view(1, -1, 3)
         inside = None
         if band_m is not None and cloud_world is not None:
-            from scipy.spatial import cKDTree
-
             distance, _ = cKDTree(np.asarray(cloud_world)).query(grid[0].cpu().numpy().astype(np.float64),
                                                                    distance_upper_bound=band_m)
             inside = np.isfinite(distance)
@@ -117,8 +117,6 @@ class GridField:
             chunks = [model.query(latent, part).descriptors[0] for part in torch.split(grid, chunk, dim=1)]
         values = torch.cat(chunks, dim=0)
         if inside is not None:
-            from scipy.ndimage import distance_transform_edt
-
             R = self.resolution
             _, nearest = distance_transform_edt(~inside.reshape(R, R, R), return_indices=True)
             flat = np.ravel_multi_index(tuple(nearest), (R, R, R)).reshape(-1)  # nearest evaluated vertex

@@ -9,7 +9,7 @@ All ``M`` initialisations are optimised together in one tensor. Two ways to eval
   the optimisation (``lndf.transfer.grid_field``); the best few candidates are then refined on the
   true network. The grid pass is one batched forward (no gradients); each step afterwards reads
   8 grid corners per point as one weighted sum, with an analytic gradient, several times cheaper
-  than a network step (``scripts/bench_transfer.py`` measures both).
+  than a network step (``benchmarks/transfer.py`` measures both).
 
 Either way the network's weights are frozen while it runs, so backward passes compute gradients
 for the poses only.

@@ -17,6 +17,7 @@ import numpy as np
 
 from lndf.errors import ParameterError
 from lndf.geometry import make_T
+from lndf.sim.scene import RACK_PEG_BASE_RACK, RACK_PEG_TIP_RACK, SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK, T_WORLD_SHELF
 from lndf.tasks import get_task
 
 __all__ = ["GripperBox", "Cylinder", "QuerySet", "grasp_query_set", "place_query_set", "TASK_QUERY_SHAPES"]
@@ -91,8 +92,6 @@ def grasp_query_set(task: str, n: int = 1000, seed: int = 0) -> QuerySet:
 
 
 def _peg_frame() -> np.ndarray:
-    from lndf.sim.scene import RACK_PEG_BASE_RACK, RACK_PEG_TIP_RACK, T_WORLD_RACK
-
     base = T_WORLD_RACK[:3, :3] @ RACK_PEG_BASE_RACK + T_WORLD_RACK[:3, 3]
     tip = T_WORLD_RACK[:3, :3] @ RACK_PEG_TIP_RACK + T_WORLD_RACK[:3, 3]
     z = (tip - base) / np.linalg.norm(tip - base)
@@ -103,8 +102,6 @@ def _peg_frame() -> np.ndarray:
 
 
 def _plate_frame() -> np.ndarray:
-    from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_SHELF
-
     return make_T(T_WORLD_SHELF[:3, :3], SHELF_PLATE_CENTRE_WORLD)
 
 

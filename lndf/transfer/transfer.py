@@ -10,25 +10,22 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, replace
-from typing import Literal, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, transform_points
-from lndf.tasks import get_task
+from lndf.model import load_model
+from lndf.tasks import FIELD_METHODS, METHODS, MethodName, get_task
 from lndf.transfer.clearance import Clearance, ClearanceConfig, clear_grasp, clear_place
 from lndf.transfer.geom import GeomConfig, GeomResult, prepare, register_to_demos
 from lndf.transfer.optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
 from lndf.transfer.query_points import QuerySet, grasp_query_set, place_query_set
 
-__all__ = ["Method", "METHODS", "FIELD_METHODS", "TASK_ENERGY", "Prediction", "Transferer", "apply_clearance",
+__all__ = ["TASK_ENERGY", "Prediction", "Transferer", "apply_clearance",
            "optimizer_config_for"]
 
-Method = Literal["lndf", "ndf", "geom", "elndf"]
-METHODS = ("lndf", "ndf", "geom", "elndf")
-FIELD_METHODS = ("lndf", "ndf", "elndf")
-"""The methods that transfer with a descriptor network (its model kind has the same name)."""
 
 TASK_ENERGY = {
     "mug_rack": {"grasp": "cos", "place": "cos"},
@@ -112,7 +109,7 @@ class Transferer:
     or the table, or the object into the fixture, is moved the shortest distance out of it
     (``lndf.transfer.clearance``)."""
 
-    def __init__(self, task: str, demos: Sequence, method: Method = "lndf", model=None, *,
+    def __init__(self, task: str, demos: Sequence, method: MethodName = "lndf", model=None, *,
                  n_query: int | None = None, seed: int = 0, optimizer_overrides: dict | None = None,
                  geom_config: GeomConfig | None = None, clearance: ClearanceConfig | None = None):
         spec = get_task(task)
@@ -144,8 +141,6 @@ class Transferer:
         self._geom_last: tuple[str, GeomResult] | None = None
         if method in FIELD_METHODS:
             if model is None:
-                from lndf.model import load_model
-
                 model = load_model(kind=method)
             self.model = model.eval()
             # Grasp: each demo's cloud as observed, with the query box at its grasp. Place: the

@@ -10,54 +10,28 @@ successful attempts in attempt order, whichever finished first.
 
 from __future__ import annotations
 
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from lndf.errors import LndfError, ParameterError
+from tqdm import tqdm
+
+from lndf.dataset import export_demos
+from lndf.demos.record import build_demo
+from lndf.errors import LndfError
+from lndf.evaluation import runner
+from lndf.evaluation._ray_backend import Failure
+from lndf.evaluation.config import GenerateConfig
+from lndf.evaluation.trial import TrialSpec, sample_world
+from lndf.sim.trajectory import simulate_trajectory
+from lndf.tasks import get_task
 
 if TYPE_CHECKING:
     from lndf.evaluation._ray_backend import RayBackend
 
 __all__ = ["GenerateConfig", "GenerateReport", "generate_dataset", "attempt_episode"]
-
-
-@dataclass(frozen=True)
-class GenerateConfig:
-    task: str
-    test_class: str | None
-    """Class of the new objects (its test split); None with ``objects_dir``."""
-    count: int
-    out: Path
-    method: str = "lndf"
-    pose: str = "upright"
-    demos: Path | None = None
-    checkpoint: Path | None = None
-    workers: int = 2
-    seed: int = 0
-    max_attempts: int | None = None
-    """Give up after this many transfers (default: 4 x count)."""
-    repo_id: str = "local/lndf_generated"
-    overwrite: bool = False
-    objects_dir: Path | None = None
-    """A folder of the user's own meshes (obj/stl/ply/glb/off) instead of ``test_class``: each is
-    imported (units, up axis, repair) as ``lndf eval --objects`` does, and the dataset ships
-    each mesh it used."""
-    clearance: bool = True
-    """Move each transferred pose out of collision with the observed cloud and the fixture
-    before it is tried (``lndf.transfer.clearance``): more of the attempts succeed."""
-
-    def validate(self) -> None:
-        from lndf.evaluation.runner import EvalConfig
-
-        if self.count < 1:
-            raise ParameterError(f"count must be >= 1, got {self.count}")
-        EvalConfig(self.task, self.method, self.pose, self.count, self.out, test_class=self.test_class,
-                   objects_dir=self.objects_dir, demos=self.demos, checkpoint=self.checkpoint, workers=self.workers,
-                   seed=self.seed).validate()
-        if Path(self.out).exists() and not self.overwrite:
-            raise ParameterError(f"{self.out} exists; choose another --out or pass --overwrite")
 
 
 @dataclass
@@ -76,11 +50,6 @@ def attempt_episode(task_name: str, test_class: str | None, pose: str, seed: int
                     objects_dir: str | None = None):
     """One transfer attempt: (Demo, "ok") if the synthesised episode succeeds, else (None, why).
     The object is drawn from ``test_class``'s test split, or from the meshes in ``objects_dir``."""
-    from lndf.demos.record import build_demo
-    from lndf.evaluation.trial import TrialSpec, sample_world
-    from lndf.sim.trajectory import simulate_trajectory
-    from lndf.tasks import get_task
-
     task = get_task(task_name)
     world = sample_world(TrialSpec(task_name, transferer.method, pose, index, seed, test_class, objects_dir))
     try:
@@ -110,9 +79,7 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int, clearance: bool) -> None:
-    from lndf.evaluation.runner import make_transferer
-
-    _WORKER["transferer"] = make_transferer(task, method, demos, checkpoint, seed, clearance)
+    _WORKER["transferer"] = runner.make_transferer(task, method, demos, checkpoint, seed, clearance)
 
 
 def _guarded_attempt(transferer, args):
@@ -132,9 +99,7 @@ def _attempt(args):
 
 def _remote_attempt(ctx: dict, args):
     """An attempt as a Ray task: ``ctx`` is ``shared_context``'s, fetched once per worker."""
-    from lndf.evaluation.runner import remote_transferer
-
-    return _guarded_attempt(remote_transferer(ctx), args)
+    return _guarded_attempt(runner.remote_transferer(ctx), args)
 
 
 def _in_attempt_order(results):
@@ -152,16 +117,9 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True, backend: RayBac
     """Transfer until ``cfg.count`` successful episodes (or ``max_attempts``), then write them.
     With ``backend`` (an entered ``RayBackend``) each attempt is a Ray task; the episodes
     come back to this process, which alone writes the dataset."""
-    from collections import Counter
-
-    from tqdm import tqdm
-
-    from lndf.dataset import export_demos
-    from lndf.evaluation.runner import load_task_demos
-
     cfg.validate()
     max_attempts = cfg.max_attempts or 4 * cfg.count
-    load_task_demos(cfg.task, cfg.demos)  # generate default demos once, before the workers start
+    runner.load_task_demos(cfg.task, cfg.demos)  # generate default demos once, before the workers start
     init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
             None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance)
     kept: dict[int, Any] = {}
@@ -185,10 +143,7 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True, backend: RayBac
                 return
 
     if backend is not None:
-        from lndf.evaluation._ray_backend import Failure
-        from lndf.evaluation.runner import shared_context
-
-        shared = backend.share(shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed, cfg.clearance))
+        shared = backend.share(runner.shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed, cfg.clearance))
         results = backend.map(_remote_attempt, ((shared, job) for job in jobs))
         try:
             consume((i, None, f"error: {r.reason}") if isinstance(r, Failure) else r

@@ -9,9 +9,8 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
-from lndf.demos.shipped import ShipConfig
-
-TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
+from lndf.dataset.shipped import ShipConfig
+from lndf.tasks import PoseKind, TaskName
 
 
 @dataclass
@@ -27,7 +26,7 @@ class Oracle:
     """Number of demos."""
     seed: int = 0
     """Seed for objects, scales and poses; the same seed gives the same demos."""
-    pose: Literal["upright", "arbitrary"] = "upright"
+    pose: PoseKind = "upright"
     """Initial object pose kind."""
     backend: Literal["auto", "gl", "ray"] = "auto"
     """Depth backend for the observed clouds."""
@@ -49,6 +48,7 @@ class Oracle:
     """Replace an existing dataset at --out (only once the new one is complete)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import export_demos
         from lndf.dataset.errors import DatasetError
         from lndf.demos.generate import generate_oracle_demos
@@ -76,6 +76,7 @@ class List:
     """A LeRobot dataset written by lndf (studio, `lndf demos oracle`, `lndf dataset ...`)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import load_demos
 
         for i, d in enumerate(load_demos(self.dataset)):
@@ -91,7 +92,8 @@ class Ship(ShipConfig):
     __doc__ = ShipConfig.__doc__
 
     def run(self) -> int:
-        from lndf.demos.shipped import write_shipped
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
+        from lndf.dataset.export import write_shipped
 
         for task, r in write_shipped(self).items():
             print(f"{task}: {r['episodes']} demos, {r['frames']} frames, {r['size_mb']} MB in {r['seconds']} s "

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
-from lndf.objects.io import UpAxis, Units
+from lndf.objects.formats import Units, UpAxis
+from lndf.tasks import MethodName, TaskName
 
 
 @dataclass
@@ -15,7 +15,7 @@ class Transfer:
     """Predict the grasp (and placement) of a task on one mesh, test them in simulation, and
     write a picture of the cloud with the predicted gripper and placement."""
 
-    task: Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
+    task: TaskName
     """Task whose demos are transferred."""
     mesh: Path
     """The new object (obj/stl/ply/glb/off); imported like any user mesh (units, up axis, repair)."""
@@ -26,7 +26,7 @@ class Transfer:
     output's "import" says which axis was used and why)."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
-    method: Literal["lndf", "ndf", "geom", "elndf"] = "lndf"
+    method: MethodName = "lndf"
     """Transfer method."""
     checkpoint: Path | None = None
     """Network checkpoint; default: the shipped one."""
@@ -39,17 +39,18 @@ class Transfer:
     observed cloud, the table and the fixture (False: use them as the method predicts them)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         import numpy as np
         import torch
 
         from lndf import _cpu
-        from lndf.evaluation.runner import WORKER_TORCH_THREADS, load_task_demos
         from lndf.objects.io import ImportOptions, import_mesh, require_watertight
         from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
         from lndf.sim.checks import grasp_check, place_check
         from lndf.sim.scene import Scene, SceneConfig, SimObject
         from lndf.tasks import get_task
         from lndf.transfer.clearance import ClearanceConfig
+        from lndf.transfer.factory import WORKER_TORCH_THREADS, load_task_demos
         from lndf.transfer.transfer import Transferer
 
         torch.set_num_threads(WORKER_TORCH_THREADS)  # as an evaluation worker: the same bits on any CPU
@@ -92,6 +93,7 @@ class Transfer:
 
 
 def _picture(path: Path, cloud, T_world_tcp, mesh, T_place, transferer) -> None:
+    # lazy: the library loads when the command runs, so `lndf --help` stays light
     import matplotlib
 
     matplotlib.use("Agg")

@@ -2,21 +2,21 @@
 task, the 10 oracle demos (seed 0, upright) that ``lndf eval``, ``lndf transfer`` and
 ``lndf dataset generate`` use by default, as LeRobot datasets with their cards.
 
-``lndf demos ship`` regenerates them (deterministically: demo ``i`` of a task depends only on
-the seed and ``i``); ``default_demo_dir`` finds a task's dataset when the package runs from a
+``lndf demos ship`` (``lndf.dataset.export.write_shipped``) regenerates them (deterministically: demo ``i`` of a task depends only on
+the seed and ``i``); ``shipped_demo_dir`` finds a task's dataset when the package runs from a
 checkout of the repository (an installed wheel has no ``datasets/`` and falls back to
 generating the same demos once into a cache).
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+
+from lndf.tasks import TASK_NAMES, TaskName
 
 __all__ = ["SHIPPED_DIR", "ShipConfig", "SHIPPED_COUNT", "SHIPPED_SEED", "SHIPPED_IMAGE_SIZE", "shipped_demo_dir",
-           "shipped_repo_id", "write_shipped"]
+           "shipped_repo_id"]
 
 SHIPPED_DIR = Path(__file__).resolve().parents[2] / "datasets"
 """``datasets/`` beside the ``lndf`` package in a checkout of the repository."""
@@ -45,28 +45,7 @@ class ShipConfig:
 
     out: Path = SHIPPED_DIR
     """Folder that holds one dataset per task (replaced only once each new one is complete)."""
-    tasks: tuple[Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"], ...] = (
-        "mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp")
+    tasks: tuple[TaskName, ...] = TASK_NAMES
     """Tasks to regenerate."""
     video: bool = True
     """Store camera video; --no-video writes states, actions and object poses only."""
-
-
-def write_shipped(cfg: ShipConfig) -> dict[str, dict]:
-    """Generate and write the datasets; per task: path, episodes, frames, MB and seconds."""
-    from lndf.dataset import dataset_info, export_demos
-    from lndf.demos.generate import generate_oracle_demos
-    from lndf.tasks import get_task
-
-    for task in cfg.tasks:
-        get_task(task)  # an unknown task fails before anything is generated
-    report = {}
-    for task in cfg.tasks:
-        t0 = time.perf_counter()
-        demos = generate_oracle_demos(task, SHIPPED_COUNT, SHIPPED_SEED)
-        out = export_demos(demos, Path(cfg.out) / task, repo_id=shipped_repo_id(task),
-                           cameras="all" if cfg.video else (), image_size=SHIPPED_IMAGE_SIZE, overwrite=True)
-        info = dataset_info(out)
-        report[task] = {"path": str(out), "episodes": info["episodes"], "frames": info["frames"],
-                        "size_mb": info["size_mb"], "seconds": round(time.perf_counter() - t0, 1)}
-    return report

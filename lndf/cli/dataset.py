@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import tyro
+
+from lndf.evaluation.config import BackendConfig, GenerateConfig
 
 
 @dataclass
@@ -41,6 +43,7 @@ class Export:
     """Add the demos as new episodes to the existing dataset at --out (same cameras and codec)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import append_demos, export_demos, load_demos
 
         demos = load_demos(self.demos)
@@ -67,6 +70,7 @@ class Info:
     """Print the summary as JSON."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import dataset_info
 
         info = dataset_info(self.folder)
@@ -100,6 +104,7 @@ class Push:
     """Push to this branch (created from main if needed); default main."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import push_dataset
 
         url = push_dataset(self.folder, self.repo_id, private=self.private, branch=self.branch)
@@ -119,6 +124,7 @@ class Download:
     """Branch, tag or commit; default: the v3.0 tag."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import download_dataset
 
         out = download_dataset(self.repo_id, self.out, revision=self.revision)
@@ -138,6 +144,7 @@ class Delete:
     """Output folder (must not exist)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import delete_episodes
 
         out = delete_episodes(self.folder, list(self.episodes), self.out)
@@ -155,6 +162,7 @@ class Attach:
     """The dataset(s) it was made from."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.dataset import attach_side_table
 
         n = attach_side_table(self.folder, list(self.source))
@@ -167,57 +175,18 @@ class Generate:
     """Multiply a task's demos: transfer them to N new objects, keep the episodes whose
     synthesised trajectory succeeds in physics, write them as one LeRobot dataset, report the yield."""
 
-    task: Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
-    """Task whose demos are transferred."""
-    count: int
-    """Successful episodes wanted."""
-    out: Path
-    """Output dataset folder."""
-    test_class: Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"] | None = None
-    """Class of the new objects (from its test split); give this or --objects."""
-    objects: Path | None = None
-    """A folder of your own meshes (obj/stl/ply/glb/off) to put the demos on instead of a class:
-    each is imported (units, up axis, repair) as 'lndf eval --objects' does, and the dataset
-    ships each mesh it used."""
-    demos: Path | None = None
-    """Demos (a LeRobot dataset); default: the task's oracle demos."""
-    method: Literal["lndf", "ndf", "geom", "elndf"] = "lndf"
-    """Transfer method."""
-    pose: Literal["upright", "arbitrary"] = "upright"
-    """Initial pose of the new objects."""
-    workers: int = 2
-    """Worker processes (the local backend)."""
-    seed: int = 0
-    """Seed for objects, poses and the optimiser."""
-    max_attempts: int | None = None
-    """Stop after this many transfers (default 4 x count)."""
-    checkpoint: Path | None = None
-    """Network checkpoint (default: the shipped one)."""
-    repo_id: str = "local/lndf_generated"
-    """Dataset id recorded in the dataset."""
-    overwrite: bool = False
-    """Replace an existing output folder."""
-    clearance: bool = True
-    """Move each transferred pose out of collision with the observed cloud and the fixture
-    before it is tried in physics (False: as the method predicts it)."""
-    backend: Literal["local", "ray"] = "local"
-    """Where attempts run: local worker processes, or Ray tasks (one an attempt; the extra
-    lndf-studio[cluster]; docs/cluster.md). The dataset is written here either way."""
-    address: str | None = None
-    """With --backend ray: the cluster, auto (the one `ray start` runs on this machine),
-    HOST:PORT or ray://HOST:PORT; default: start a local Ray with this machine's CPUs."""
+    config: Annotated[GenerateConfig, tyro.conf.OmitArgPrefixes]
+    run_on: Annotated[BackendConfig, tyro.conf.OmitArgPrefixes] = field(default_factory=BackendConfig)
 
     def run(self) -> int:
-        from lndf.dataset.generate import GenerateConfig, generate_dataset
+        self.config.validate()  # before the library loads and a cluster starts
+        self.run_on.validate()
+        # lazy: generation loads the simulator and the networks; `lndf --help` must not
+        from lndf.evaluation.generate import generate_dataset
         from lndf.evaluation.runner import open_backend
 
-        cfg = GenerateConfig(
-            self.task, self.test_class, self.count, self.out, method=self.method, pose=self.pose, demos=self.demos,
-            checkpoint=self.checkpoint, workers=self.workers, seed=self.seed, max_attempts=self.max_attempts,
-            repo_id=self.repo_id, overwrite=self.overwrite, objects_dir=self.objects, clearance=self.clearance)
-        cfg.validate()  # before a cluster starts
-        with open_backend(self.backend, self.address) as backend:
-            report = generate_dataset(cfg, backend=backend)
+        with open_backend(self.run_on.backend, self.run_on.address) as backend:
+            report = generate_dataset(self.config, backend=backend)
         print(f"kept {report.kept} of {report.attempts} transferred episodes (yield {report.yield_fraction:.0%}); "
               f"outcomes: {report.reasons}")
         print(f"dataset: {report.path}" if report.path else "no successful episode: nothing written")

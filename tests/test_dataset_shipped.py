@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from lndf.demos.shipped import SHIPPED_DIR, SHIPPED_IMAGE_SIZE, shipped_demo_dir, shipped_repo_id
+from lndf.dataset.shipped import SHIPPED_DIR, SHIPPED_IMAGE_SIZE, shipped_demo_dir, shipped_repo_id
 from lndf.tasks import TASK_NAMES
 
 MAX_MB_PER_TASK = 8.0
@@ -37,7 +37,7 @@ def test_shipped_demos_are_what_the_generator_makes(task):
     import numpy as np
 
     from lndf.demos.generate import generate_oracle_demos
-    from lndf.demos.shipped import SHIPPED_SEED
+    from lndf.dataset.shipped import SHIPPED_SEED
 
     first = generate_oracle_demos(task, 1, SHIPPED_SEED, progress=False)[0]
     from lndf.dataset import load_demos
@@ -50,7 +50,7 @@ def test_shipped_demos_are_what_the_generator_makes(task):
 
 def test_eval_loads_the_shipped_demos_without_generating(tmp_path, monkeypatch):
     from lndf.dataset import load_demos
-    from lndf.evaluation.runner import load_task_demos
+    from lndf.transfer import load_task_demos
 
     monkeypatch.setenv("LNDF_CACHE_DIR", str(tmp_path / "cache"))
     demos = load_task_demos("bottle_shelf")

@@ -8,6 +8,8 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
+from lndf.tasks import FieldMethod
+
 
 @dataclass
 class TrainCommand:
@@ -18,7 +20,7 @@ class TrainCommand:
     """Run folder (checkpoints, train.csv, val.csv, loss.png)."""
     config: Literal["cpu", "paper"] = "cpu"
     """Named configuration: "cpu" (under an hour on 2 cores) or "paper" (the reference recipe)."""
-    model: Literal["lndf", "ndf", "elndf"] = "lndf"
+    model: FieldMethod = "lndf"
     """Network to train: lndf (the paper's), ndf (baseline) or elndf (SE(3)-invariant, metric)."""
     steps: int | None = None
     """Override the config's total optimiser steps."""
@@ -47,6 +49,7 @@ class TrainCommand:
     """CPU threads for torch (default: torch's choice)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         import json
 
         import torch
@@ -74,7 +77,7 @@ class ModelEvalCommand:
 
     checkpoint: Path | None = None
     """Checkpoint to evaluate (default: the shipped default of --kind)."""
-    kind: Literal["lndf", "ndf", "elndf"] = "lndf"
+    kind: FieldMethod = "lndf"
     """Which shipped default to use when --checkpoint is not given."""
     objects_per_category: int = 6
     """Held-out objects per category."""
@@ -86,6 +89,7 @@ class ModelEvalCommand:
     device: str = "auto"
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         import json
 
         from lndf.model import load_model
@@ -108,10 +112,11 @@ class ModelInfoCommand:
 
     checkpoint: Path | None = None
     """Checkpoint to describe (default: the shipped default of --kind)."""
-    kind: Literal["lndf", "ndf", "elndf"] = "lndf"
+    kind: FieldMethod = "lndf"
     """Which shipped default to use when --checkpoint is not given."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         import json
 
         from lndf.model import default_checkpoint_path, read_checkpoint

@@ -13,9 +13,8 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
-from lndf.objects.io import UpAxis, Units
-
-Category = Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
+from lndf.objects.formats import Units, UpAxis
+from lndf.tasks import Category
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -48,6 +47,7 @@ class Generate:
     """Replace an existing non-empty output folder."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.objects.sets import generate_set
 
         t0 = time.perf_counter()
@@ -91,8 +91,16 @@ class AddHandle:
     """Up axis of the input file ("auto": the axis it is round about; the output says why)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.objects.handles import HandleSpec, attach_handle
-        from lndf.objects.io import ImportOptions, _check_path, WRITE_FORMATS, import_mesh, require_watertight, save_mesh
+        from lndf.objects.io import (
+            WRITE_FORMATS,
+            ImportOptions,
+            _check_path,
+            import_mesh,
+            require_watertight,
+            save_mesh,
+        )
 
         _check_path(self.output, WRITE_FORMATS, "writable formats are")
         mesh, report = import_mesh(self.input, ImportOptions(units=self.units, up=self.up))
@@ -120,6 +128,7 @@ class Info:
     """Print one JSON object instead of a table."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.objects.io import ImportOptions, import_mesh, read_mesh_file
 
         raw, parts = read_mesh_file(self.file)
@@ -156,8 +165,8 @@ class Decompose:
     """coacd worker processes."""
 
     def run(self) -> int:
-        import trimesh
 
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.errors import ParameterError
         from lndf.objects.decompose import CoacdParams, decompose_many, revolved_convex_parts
         from lndf.objects.io import ImportOptions, import_mesh
@@ -221,12 +230,13 @@ class Demo:
     """First seed (test split)."""
 
     def run(self) -> int:
+        # lazy: the library loads when the command runs, so `lndf --help` stays light
         import numpy as np
 
-        from lndf.objects.families import CATEGORIES
         from lndf.objects.handles import HandleSpec, attach_handle
-        from lndf.objects.sets import generate_set
         from lndf.objects.io import save_mesh
+        from lndf.objects.sets import generate_set
+        from lndf.tasks import CATEGORIES
 
         rows = []
         for category in CATEGORIES:

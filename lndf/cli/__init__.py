@@ -1,0 +1,67 @@
+"""The ``lndf`` command line: a thin layer over library functions, and with the studio one of
+the two composition roots (the only places that see every layer).
+
+Each area keeps its commands (tyro dataclasses with a ``run()`` method, most of them wrapping the
+library's own config dataclasses) in a module here. A command imports the library inside its
+``run()``, so ``lndf --help`` and a wrong invocation cost only these light modules.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated, Union
+
+import tyro
+
+from lndf import _cpu
+from lndf.cli.dataset import DatasetCommand
+from lndf.cli.demos import DemosCommand
+from lndf.cli.evaluation import EvalCommand
+from lndf.cli.objects import ObjectsCommand
+from lndf.cli.training import ModelCommand, TrainCommand
+from lndf.cli.transfer import Transfer
+from lndf.errors import LndfError
+from studio.config import StudioConfig
+
+__all__ = ["Command", "main"]
+
+Command = Union[
+    Annotated[StudioConfig, tyro.conf.subcommand("studio", description="The demo-authoring web studio (the main job).")],
+    Annotated[ObjectsCommand, tyro.conf.subcommand("objects", description="Procedural objects and mesh tools.")],
+    Annotated[TrainCommand, tyro.conf.subcommand("train", description="Train an L-NDF, NDF or E-L-NDF network.")],
+    Annotated[ModelCommand, tyro.conf.subcommand("model", description="Inspect and evaluate trained networks.")],
+    Annotated[DemosCommand, tyro.conf.subcommand("demos", description="Oracle demos verified in simulation.")],
+    Annotated[Transfer, tyro.conf.subcommand("transfer", description="Transfer a task's demos to one mesh and test it.")],
+    Annotated[EvalCommand, tyro.conf.subcommand("eval", description="Batch transfer evaluation (the paper's Table I).")],
+    Annotated[DatasetCommand, tyro.conf.subcommand("dataset", description="LeRobot v3.0 datasets: export, inspect, publish.")],
+]
+
+
+def _run(cmd) -> int:
+    if isinstance(cmd, StudioConfig):
+        cmd.validate()  # before the app (and a server) loads
+        # lazy: the app loads viser, MuJoCo and the networks; `lndf --help` must not
+        from studio.app import serve_forever
+
+        return serve_forever(cmd)
+    return int(cmd.run() or 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    cmd = tyro.cli(Command, args=argv, prog="lndf", config=(tyro.conf.OmitSubcommandPrefixes,))
+    try:
+        _cpu.check()
+        return _run(cmd)
+    except LndfError as exc:
+        print(f"lndf: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lndf: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

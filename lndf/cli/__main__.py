@@ -1,0 +1,7 @@
+"""``python -m lndf.cli``: the ``lndf`` command."""
+
+import sys
+
+from lndf.cli import main
+
+sys.exit(main())
