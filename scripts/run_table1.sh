@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Table I with the shipped checkpoints and the oracle demos: every column, for the methods and
 # pose kinds named, TRIALS trials each, through one pool of WORKERS (2) processes. Trials go out
-# round-robin over the columns, so stopping at any time (Ctrl-C, or kill the `lndf eval`
+# round-robin over the columns, so stopping at any time (Ctrl-C, or kill the `lndf eval suite`
 # process) leaves every column grown evenly; rerun with the same settings (or a larger TRIALS)
 # and only the missing trials run. The working folder is runs/table1 (git-ignored). On exit,
 # finished or stopped, the tables, plots and summaries are copied to docs/table1/, and every
@@ -34,7 +34,7 @@ sync_records() {
 
 # The report counts every finished trial (up to the paper's 200), whatever TRIALS this call used.
 report() {
-  "$LNDF" eval --suite table1 --report-only --trials 200 --out "$OUT" || return 0
+  "$LNDF" eval suite --report-only --trials 200 --out "$OUT" || return 0
   mkdir -p docs/table1
   cp "$OUT"/table1.md "$OUT"/table1.json "$OUT"/table1_*.png docs/table1/
   sync_records "$OUT" "$RECORDS"
@@ -42,5 +42,5 @@ report() {
 
 sync_records "$RECORDS" "$OUT"
 trap report EXIT
-"$LNDF" eval --suite table1 --methods "${methods[@]}" --poses "${poses[@]}" --trials "$TRIALS" \
+"$LNDF" eval suite --methods "${methods[@]}" --poses "${poses[@]}" --trials "$TRIALS" \
   --workers "${WORKERS:-2}" --out "$OUT"

@@ -1,19 +1,24 @@
-"""Turn a training run into a shipped default checkpoint: evaluate its weights on held-out objects,
-then write ``lndf/assets/checkpoints/<kind>_default.pt`` (weights + model and training configs +
-measured metrics + provenance, no optimiser state) and ``<kind>_default.json`` (the figures).
+"""Turn a training run into a shipped default checkpoint and its figures. Reproduces
+``lndf/assets/checkpoints/<kind>_default.{pt,json}``, whose metrics docs/model.md, "The default
+checkpoints", shows; ``scripts/train_default.sh`` runs it after training.
 
-    python scripts/ship_checkpoint.py runs/default_lndf [--eval-objects 6]
+    .venv/bin/python scripts/ship_checkpoint.py runs/default_lndf --eval-objects 6
+
+Evaluates the run's weights on held-out objects, then writes ``<kind>_default.pt`` (weights +
+model and training configs + measured metrics + provenance, no optimiser state) and
+``<kind>_default.json`` (the figures).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+import tyro
 
 from lndf.model import default_checkpoint_path, read_checkpoint, save_checkpoint
 from lndf.model.checkpoint import build_model
@@ -22,12 +27,19 @@ from lndf.training.metrics import EvalConfig, evaluate_model
 MAX_BYTES = 20 * 1024 * 1024
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", type=Path, help="run folder holding model.pt (or checkpoints/last.pt)")
-    ap.add_argument("--eval-objects", type=int, default=6, help="test objects per category (0: skip the evaluation)")
-    ap.add_argument("--threads", type=int, default=None)
-    args = ap.parse_args()
+@dataclass
+class Args:
+    """Evaluate a training run's weights and write them as the shipped default checkpoint."""
+
+    run: tyro.conf.Positional[Path]
+    """Run folder holding model.pt (or checkpoints/last.pt)."""
+    eval_objects: int = 6
+    """Test objects per category (0: skip the evaluation)."""
+    threads: int | None = None
+    """Torch threads (default: torch's own choice)."""
+
+
+def main(args: Args) -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     src = args.run / "model.pt"
@@ -59,4 +71,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

@@ -1,17 +1,23 @@
-"""Why the Table I trials failed: first the overall successes per column as counts (k/n: the
-baselines' columns are short), then per column the grasp and place failure reasons, the lax
-(reference-style) place rate beside our strict one, and the median pose error to the nearest
-oracle grasp / placement of the failed trials. Reads the suite's output folder.
+"""Why the Table I trials failed, per column: the failure reasons, the lax place rate and the pose
+errors. Reproduces docs/table1/failures.md (and the baselines' table of docs/evaluation.md, "The
+baselines").
 
-    .venv/bin/python scripts/table1_failures.py runs/table1 > docs/table1/failures.md
+    .venv/bin/python scripts/table1_failures.py docs/table1/records > docs/table1/failures.md
+
+First the overall successes per column as counts (k/n: the baselines' columns are short), then
+per column the grasp and place failure reasons, the lax (reference-style) place rate beside our
+strict one, and the median pose error to the nearest oracle grasp / placement of the failed
+trials. Reads an ``lndf eval suite`` output folder (or the committed records).
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
+
+import tyro
 
 from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value
 from lndf.evaluation.runner import read_records
@@ -56,10 +62,15 @@ def _reasons(records: list[dict], key: str) -> str:
     return ", ".join(f"{reason} {n}" for reason, n in counts.most_common()) or "–"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("root", type=Path)
-    args = parser.parse_args()
+@dataclass
+class Args:
+    """Print the failure analysis of a Table I folder as markdown."""
+
+    root: tyro.conf.Positional[Path]
+    """An ``lndf eval suite`` output folder, or docs/table1/records."""
+
+
+def main(args: Args) -> None:
     print(_counts_table(args.root))
     for pose in POSES:
         rows = []
@@ -83,4 +94,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

@@ -13,6 +13,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-.venv/bin/python}
+LNDF=${LNDF:-.venv/bin/lndf}
 OUT=${OUT:-runs}
 mkdir -p "$OUT"
 
@@ -21,7 +22,7 @@ train() {  # train KIND [STEPS]
   [[ -f "$dir/checkpoints/last.pt" ]] && args+=(--resume)
   [[ -n "$steps" ]] && args+=(--steps "$steps")
   [[ -n "${MAX_MINUTES:-}" ]] && args+=(--max-minutes "$MAX_MINUTES")
-  nice -n 10 "$PY" -m lndf.cli train --config cpu --model "$kind" --out "$dir" \
+  nice -n 10 "$LNDF" train --config cpu --model "$kind" --out "$dir" \
     --data-root "$OUT/data" --threads "${THREADS:-1}" "${args[@]}" >>"$OUT/default_$kind.log" 2>&1
 }
 

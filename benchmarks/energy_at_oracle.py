@@ -1,40 +1,58 @@
-"""Search failure or descriptor failure? For each trial of one Table I column, the network's
-energy at the transferred pose and at the best valid oracle pose of the same test cloud
-(procedural objects only). If the oracle pose scores lower, the optimiser missed a better
-minimum; if not, the descriptors themselves prefer the wrong pose. Success labels come from the
-eval's own trial records when ``--records`` names them (same seed, same trials).
+"""Search failure or descriptor failure: the network's energy at the transferred pose against the
+best valid oracle pose of the same test cloud, per trial of one Table I column. Feeds
+docs/evaluation.md, "Search failure or descriptor failure?".
 
-    .venv/bin/python scripts/energy_at_oracle.py --task mug_rack --test-class mug --pose arbitrary \\
+    .venv/bin/python benchmarks/energy_at_oracle.py --task mug_rack --test-class mug --pose arbitrary \\
         --step place --trials 20 --records docs/table1/records/arbitrary/lndf/mug_rack__mug/trials.jsonl
+
+Procedural objects only. If the oracle pose scores lower, the optimiser missed a better minimum;
+if not, the descriptors themselves prefer the wrong pose. Success labels come from the eval's own
+trial records when ``--records`` names them (same seed, same trials).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
+import tyro
+
+from lndf.tasks import Category, PoseKind, TaskName
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", default="mug_rack")
-    parser.add_argument("--test-class", default="mug")
-    parser.add_argument("--pose", default="arbitrary", choices=["upright", "arbitrary"])
-    parser.add_argument("--step", default="place", choices=["grasp", "place"])
-    parser.add_argument("--trials", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (1, as an eval worker: other counts "
-                        "change the float sums, and on flat energies that can change the answer)")
-    parser.add_argument("--records", type=Path, default=None, help="the column's trials.jsonl, for success labels")
-    args = parser.parse_args()
+@dataclass
+class Args:
+    """Score the transferred pose and the best oracle pose of each trial with the true network."""
+
+    task: TaskName = "mug_rack"
+    """Task of the column."""
+    test_class: Category = "mug"
+    """Test class of the column."""
+    pose: PoseKind = "arbitrary"
+    """Pose kind."""
+    step: Literal["grasp", "place"] = "place"
+    """Which transferred pose to score."""
+    trials: int = 20
+    """Trials 0 to N-1 of the column."""
+    seed: int = 0
+    """Evaluation seed (the column's)."""
+    threads: int = 1
+    """Torch threads (1, as an eval worker: other counts change the float sums, and on flat
+    energies that can change the answer)."""
+    records: Path | None = None
+    """The column's trials.jsonl, for success labels."""
+
+
+def main(args: Args) -> None:
 
     import torch
 
     from lndf.demos.oracle import grasp_candidates, placement_candidates
-    from lndf.evaluation.runner import load_task_demos
+    from lndf.transfer.factory import load_task_demos
     from lndf.evaluation.trial import TrialSpec, sample_world
     from lndf.geometry import invert_T
     from lndf.model import load_model
@@ -99,4 +117,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

@@ -1,17 +1,20 @@
-"""Measure how the L-NDF grid cube covers real-size objects: for camera clouds of train-split
-objects (random pose, scale 0.8-1.2), the fraction of the object's surface (and of grasp-relevant
-landmark points) that falls outside the grid cube, and the voxel edge, for fixed half extents and
-for the adaptive extent (margin x cloud radius).
+"""How the L-NDF grid cube covers real-size objects: surface and landmarks outside the cube, and
+the voxel edge, per extent setting. Feeds docs/model.md, "The grid extent".
 
-    python scripts/measure_extent.py [--samples-per-category 20]
+    nice -n 10 .venv/bin/python benchmarks/measure_extent.py --samples-per-category 20
+
+For camera clouds of train-split objects (random pose, scale 0.8-1.2): the fraction of the
+object's surface (and of grasp-relevant landmark points) that falls outside the grid cube, and
+the voxel edge, for fixed half extents and for the adaptive extent (margin x cloud radius).
 """
 
 from __future__ import annotations
 
-import argparse
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+import tyro
 
 from lndf.geometry import make_T, random_rotation, transform_points
 from lndf.objects.families import TRAIN_CATEGORIES, make_object
@@ -19,11 +22,17 @@ from lndf.training.data import camera_cloud
 from lndf.training.metrics import landmark_points
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples-per-category", type=int, default=20)
-    ap.add_argument("--resolution", type=int, default=32)
-    args = ap.parse_args()
+@dataclass
+class Args:
+    """Measure how much of each object falls outside the L-NDF grid cube, per extent setting."""
+
+    samples_per_category: int = 20
+    """Camera clouds per training category."""
+    resolution: int = 32
+    """Grid vertices a side, for the voxel edge."""
+
+
+def main(args: Args) -> None:
     rng = np.random.default_rng(0)
     fixed = (0.055, 0.10, 0.15, 0.20)
     margin = 1.1
@@ -58,4 +67,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

@@ -1,22 +1,35 @@
-"""Benchmark the object library: mesh generation, handle attachment, convex decomposition and
-exact ``contains``. Prints medians over repeats; results go in docs/objects.md.
+"""Mesh generation, handle attachment, convex decomposition and exact ``contains`` of the object
+library, per class. Feeds docs/objects.md, "Benchmark".
 
-    .venv/bin/python scripts/bench_objects.py [--objects 20] [--coacd 3]
+    .venv/bin/python benchmarks/objects.py --objects 10 --coacd 2
+
+Prints medians over the objects of each class.
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import tyro
 
 from lndf.objects.decompose import CoacdParams, decompose, revolved_convex_parts
 from lndf.objects.families import CATEGORIES, make_object
 from lndf.objects.handles import attach_handle
+
+
+@dataclass
+class Args:
+    """Time mesh generation, handles, convex decomposition and ``contains`` per object class."""
+
+    objects: int = 20
+    """Objects per class."""
+    coacd: int = 3
+    """Objects per class for coacd (slow)."""
 
 
 def timed(fn, *args, **kwargs):
@@ -25,11 +38,7 @@ def timed(fn, *args, **kwargs):
     return out, time.perf_counter() - t0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--objects", type=int, default=20, help="objects per class")
-    parser.add_argument("--coacd", type=int, default=3, help="objects per class for coacd (slow)")
-    args = parser.parse_args()
+def main(args: Args) -> None:
     seeds = range(1_000_000, 1_000_000 + args.objects)
     scratch = Path(tempfile.mkdtemp(prefix="bench-coacd-"))  # empty cache: coacd really runs
     rows = []
@@ -71,4 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

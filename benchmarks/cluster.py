@@ -1,20 +1,19 @@
 """What the Ray backend costs against the local process pool, and what a cluster would take for
-the paper's 14,400-trial Table I.
+the paper's 14,400-trial Table I. Feeds docs/cluster.md, "Measured here".
+
+    .venv/bin/python benchmarks/cluster.py --trials 2
 
 First the backends' own cost, which load on the machine hardly blurs: ``--dispatch`` no-op
 trials (a stored record returned at once) through the pool and through Ray, milliseconds a
 trial, against the mean L-NDF trial (the cheapest method). Then the same Table I trials (L-NDF
-by default, 1 a column) run through the local pool of 2
-processes and through Ray tasks on a local Ray of 2 and of 1 CPUs, in turn, each into a fresh
-folder (fresh workers: start-up included, as in a real run). Prints per setting the end-to-end
+by default, 1 a column) run through the local pool of 2 processes and through Ray tasks on a
+local Ray of 2 and of 1 CPUs, in turn, each into a fresh folder (fresh workers: start-up
+included, as in a real run). Prints per setting the end-to-end
 trials/min, the steady rate (between the first and the last record landing: start-up excluded)
 and the Ray overhead against the pool at the same worker count; checks that Ray's records are
 the pool's (timings aside). Then projects 14,400 trials (200 a column, L-NDF, NDF and Geom) on N
 nodes from the mean seconds a trial took in a worker, read from the committed Table I records
 (docs/table1/records), and the measured overhead.
-
-    .venv/bin/python scripts/bench_ray.py [--methods lndf] [--poses upright] [--trials 1]
-                                          [--ray-cpus 2 1] [--nodes 1 4 16 64 --cores 16]
 
 The machine's load average is printed with each figure: on a shared machine the 2-worker
 settings get less than 2 cores. Ray starts its workers at niceness 15 (polite to a shared
@@ -24,7 +23,6 @@ the comparison is Ray's overhead and not the scheduler's priorities.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
@@ -32,11 +30,39 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import lndf  # noqa: F401  (first: pins the CPU code path before numpy and torch load)
+import tyro
+
+from lndf.tasks import MethodName, PoseKind
 
 REPO = Path(__file__).resolve().parent.parent
+
+
+@dataclass
+class Args:
+    """Measure the Ray backend against the local pool and project Table I's cost on a cluster."""
+
+    methods: tuple[MethodName, ...] = ("lndf",)
+    """Methods whose Table I columns run."""
+    poses: tuple[PoseKind, ...] = ("upright",)
+    """Pose kinds whose columns run."""
+    trials: int = 1
+    """Trials a column."""
+    workers: int = 2
+    """Local pool processes."""
+    ray_cpus: tuple[int, ...] = (2, 1)
+    """CPUs of the local Ray, one run each."""
+    nodes: tuple[int, ...] = (1, 4, 16, 64)
+    """Nodes for the projection."""
+    cores: int = 16
+    """CPUs a node, for the projection."""
+    dispatch: int = 400
+    """No-op trials for the backends' own cost (0: skip)."""
+    dispatch_only: bool = False
+    """Measure the backends' own cost only."""
 
 
 class _Landings:
@@ -115,7 +141,7 @@ def dispatch_ms(n: int, workers: int, ray_cpus: int | None, record: dict) -> flo
     """Milliseconds a trial of the backend itself: ``n`` no-op trials, end to end, per trial per
     worker (the record written, the progress kept, as in a real run; the transferer a no-op)."""
     import lndf.evaluation.runner as runner
-    from lndf.evaluation.runner import EvalConfig
+    from lndf.evaluation.config import EvalConfig
 
     _RECORD.clear()
     _RECORD.update(record)
@@ -124,7 +150,8 @@ def dispatch_ms(n: int, workers: int, ray_cpus: int | None, record: dict) -> flo
     try:
         out = Path(tempfile.mkdtemp(prefix="bench_ray_dispatch_"))
         # A warm-up run starts the workers; the timed one reuses them where the backend can.
-        cfgs = [EvalConfig("mug_rack", "geom", "upright", n, out / name, "mug") for name in ("warm", "timed")]
+        cfgs = [EvalConfig(task="mug_rack", method="geom", pose="upright", trials=n, out=out / name, test_class="mug")
+                for name in ("warm", "timed")]
         from lndf.evaluation._ray_backend import RayBackend
         from lndf.evaluation.runner import evaluate_many
 
@@ -152,22 +179,11 @@ def committed_trial_costs(records: Path) -> dict[str, float]:
     return {m: statistics.mean(v) for m, v in sorted(costs.items()) if v}
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--methods", nargs="+", default=["lndf"])
-    ap.add_argument("--poses", nargs="+", default=["upright"])
-    ap.add_argument("--trials", type=int, default=1, help="trials a column")
-    ap.add_argument("--workers", type=int, default=2, help="local pool processes")
-    ap.add_argument("--ray-cpus", type=int, nargs="+", default=[2, 1], help="CPUs of the local Ray, one run each")
-    ap.add_argument("--nodes", type=int, nargs="+", default=[1, 4, 16, 64], help="nodes for the projection")
-    ap.add_argument("--cores", type=int, default=16, help="CPUs a node, for the projection")
-    ap.add_argument("--dispatch", type=int, default=400, help="no-op trials for the backends' own cost (0: skip)")
-    ap.add_argument("--dispatch-only", action="store_true", help="measure the backends' own cost only")
-    args = ap.parse_args()
+def main(args: Args) -> int:
     os.environ.setdefault("RAY_worker_niceness", "0")  # read by the raylet each local Ray starts
 
+    from lndf.evaluation.config import EvalConfig
     from lndf.evaluation.paper import COLUMNS
-    from lndf.evaluation.runner import EvalConfig
 
     root = Path(tempfile.mkdtemp(prefix="bench_ray_"))
     costs = committed_trial_costs(REPO / "docs" / "table1" / "records")
@@ -185,7 +201,8 @@ def main() -> int:
             return 0
 
     def suite(name: str) -> list:
-        return [EvalConfig(task, method, pose, args.trials, root / name / pose / method / f"{task}__{cls}", cls)
+        return [EvalConfig(task=task, method=method, pose=pose, trials=args.trials,
+                           out=root / name / pose / method / f"{task}__{cls}", test_class=cls)
                 for pose in args.poses for method in args.methods for task, cls, _ in COLUMNS]
 
     runs = [_run(f"local pool, {args.workers} processes", suite("local"), args.workers, None)]
@@ -222,4 +239,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(tyro.cli(Args)))

@@ -1,25 +1,44 @@
-"""Model benchmarks (medians of repeats, on whatever device is given):
+"""Training steps/s, encoder latency and descriptor throughput of each network. Feeds
+docs/model.md, "Benchmarks".
+
+    nice -n 10 .venv/bin/python benchmarks/model.py --threads 2 --repeats 3   # "quiet" column
+    nice -n 10 .venv/bin/python benchmarks/model.py --threads 1 --repeats 3   # "loaded" column
+
+Medians of repeats, on whatever device is given:
 
 - training iterations/s per named config (occupancy stage and contrastive stage);
 - encoder latency per cloud (1000 and 2000 points);
 - descriptor throughput for the transfer optimiser's access pattern: one encoded cloud,
   20 query sets x 1000 points, forward only and forward + backward to the points.
-
-    nice -n 10 python scripts/bench_model.py [--device cpu] [--threads 2] [--repeats 5]
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
+from dataclasses import dataclass
 
 import torch
+import tyro
 
 from lndf.model import build_model
 from lndf.training.configs import get_config
 from lndf.training.data import Batch
 from lndf.training.trainer import training_step
+
+
+@dataclass
+class Args:
+    """Time training steps, encoding and descriptor queries of the named network configs."""
+
+    device: str = "cpu"
+    """Torch device (cpu, cuda)."""
+    threads: int | None = None
+    """Torch threads (default: torch's own choice)."""
+    repeats: int = 5
+    """Timed repeats of each measurement (the median is printed)."""
+    configs: tuple[str, ...] = ("cpu:lndf", "cpu:ndf", "paper:lndf")
+    """Configs to benchmark, each ``config:kind``."""
 
 
 def _median_s(fn, repeats: int, device: torch.device) -> float:
@@ -46,13 +65,7 @@ def _batch(cfg, device) -> Batch:
     return Batch(cloud, queries, labels, cloud, queries, R).to(device)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--threads", type=int, default=None)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--configs", nargs="+", default=["cpu:lndf", "cpu:ndf", "paper:lndf"])
-    args = ap.parse_args()
+def main(args: Args) -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     device = torch.device(args.device)
@@ -101,4 +114,4 @@ def bench_config(spec: str, repeats: int, device: torch.device) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

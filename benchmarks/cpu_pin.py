@@ -1,13 +1,14 @@
-"""What pinning the CPU code path costs: the same trials of one column on the pinned path and on
-the unpinned one (``LNDF_PIN_CPU=0``; optionally ``compatible`` too), side by side. One worker
-process per setting, each with its transferer built once, runs the trials in turn (trial 0
-pinned, trial 0 unpinned, trial 1 pinned, ...), so load on the machine hits all alike. Prints
-trials/min (from the trials' own wall times, start-up excluded), seconds per transferred pose,
-the CPU seconds per trial (steadier than wall time on a busy machine) and how many trials kept
-the first setting's outcome.
+"""What pinning the CPU code path costs, in trials/min and CPU seconds a trial. Feeds
+docs/evaluation.md, "Same records on other CPUs" (the **Cost** table).
 
-    .venv/bin/python scripts/bench_cpu_pin.py [--task mug_rack --test-class mug --trials 6]
-                                              [--settings pinned unpinned compatible]
+    .venv/bin/python benchmarks/cpu_pin.py --trials 6 --settings pinned unpinned compatible
+
+The same trials of one column run on the pinned path and on the unpinned one
+(``LNDF_PIN_CPU=0``; optionally ``compatible`` too), side by side. One worker process per setting,
+each with its transferer built once, runs the trials in turn (trial 0 pinned, trial 0 unpinned,
+trial 1 pinned, ...), so load on the machine hits all alike. Prints trials/min (from the trials'
+own wall times, start-up excluded), seconds per transferred pose, the CPU seconds per trial
+(steadier than wall time on a busy machine) and how many trials kept the first setting's outcome.
 
 This script imports nothing from lndf itself: the parent's environment reaches both workers
 unpinned, and each worker pins (or not) as it imports lndf.
@@ -15,12 +16,15 @@ unpinned, and each worker pins (or not) as it imports lndf.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
 import subprocess
 import sys
+from dataclasses import dataclass
+from typing import Literal
+
+import tyro
 
 _MARK = "@@ "
 _SETTINGS = {"pinned": None, "unpinned": "0", "compatible": "compatible"}
@@ -28,7 +32,7 @@ _SETTINGS = {"pinned": None, "unpinned": "0", "compatible": "compatible"}
 _WORKER = r"""
 import json, sys, time
 from lndf import _cpu
-from lndf.evaluation.runner import WORKER_TORCH_THREADS, make_transferer
+from lndf.transfer.factory import WORKER_TORCH_THREADS, make_transferer
 from lndf.evaluation.trial import TrialSpec, run_trial
 
 task, method, pose, test_class, seed = sys.argv[1:6]
@@ -41,6 +45,27 @@ for line in sys.stdin:
 """
 
 
+@dataclass
+class Args:
+    """Time one column's trials on the pinned and the unpinned CPU code path, side by side."""
+
+    task: str = "mug_rack"
+    """Task of the column."""
+    method: str = "lndf"
+    """Transfer method."""
+    test_class: str = "mug"
+    """Test class of the column."""
+    pose: str = "upright"
+    """Pose kind (upright or arbitrary)."""
+    trials: int = 6
+    """Trials per setting (trials 0 to N-1)."""
+    seed: int = 0
+    """Evaluation seed."""
+    settings: tuple[Literal["pinned", "unpinned", "compatible"], ...] = ("pinned", "unpinned")
+    """Settings to compare: pinned (the default pin), unpinned (LNDF_PIN_CPU=0), compatible
+    (LNDF_PIN_CPU=compatible)."""
+
+
 def _reply(proc: subprocess.Popen):
     for line in proc.stdout:
         if line.startswith(_MARK):
@@ -48,16 +73,7 @@ def _reply(proc: subprocess.Popen):
     raise SystemExit(f"a worker stopped (exit code {proc.wait()})")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", default="mug_rack")
-    parser.add_argument("--method", default="lndf")
-    parser.add_argument("--test-class", default="mug")
-    parser.add_argument("--pose", default="upright")
-    parser.add_argument("--trials", type=int, default=6)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--settings", nargs="+", choices=list(_SETTINGS), default=["pinned", "unpinned"])
-    args = parser.parse_args()
+def main(args: Args) -> None:
     if "lndf" in sys.modules:
         raise SystemExit("run this as a script: an imported lndf would pin both workers")
     base = {k: v for k, v in os.environ.items() if k != "LNDF_PIN_CPU"}
@@ -95,4 +111,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

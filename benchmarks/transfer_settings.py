@@ -1,17 +1,30 @@
-"""What each transfer speed-up costs in success: the same trials (objects, poses, seeds) run
-with several optimiser settings, reporting grasp / place success, energy, steps and seconds
-per pose. Medians over trials; one process, ``--threads`` torch threads (default 1, as an eval worker).
+"""What each transfer speed-up costs in success: grasp / place / overall success, steps and
+seconds a pose of the same trials under several optimiser settings. Feeds docs/evaluation.md,
+"Search failure or descriptor failure?" and "Per pose: starts, steps and query points", and
+docs/model.md, "The descriptor design study" (the cache band table).
 
-    .venv/bin/python scripts/bench_transfer_settings.py --task mug_rack --test-class mug \\
-        --pose upright --trials 10 [--method lndf] [--settings reference early_stop coarse]
+    .venv/bin/python benchmarks/transfer_settings.py --task mug_rack --test-class mug --pose upright --trials 8
+    .venv/bin/python benchmarks/transfer_settings.py --task bowl_shelf --test-class bowl --pose upright \\
+        --trials 20 --threads 1 --settings coarse_200_m10 coarse coarse8000_200_m10 coarse_200_m10_cos
+    .venv/bin/python benchmarks/transfer_settings.py --method elndf --task mug_rack --test-class mug \\
+        --settings method_default band_2cm band_4cm
+
+The same trials (objects, poses, seeds) run under each setting. Medians over trials; one
+process, ``--threads`` torch threads (default 1, as an eval worker).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import tyro
+
+from lndf.tasks import Category, FieldMethod, PoseKind, TaskName
 
 SETTINGS = {
     "reference": dict(n_init=20, iterations=500, tolerance=0.0, coarse_candidates=0, loop_points=0),
@@ -36,20 +49,36 @@ SETTINGS = {
 the cloud."""
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--task", default="mug_rack")
-    parser.add_argument("--test-class", default="mug")
-    parser.add_argument("--pose", default="upright")
-    parser.add_argument("--method", default="lndf")
-    parser.add_argument("--trials", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--out", default=None, help="also write the rows as JSON lines here")
-    args = parser.parse_args()
+SettingName = Literal[tuple(SETTINGS)]  # type: ignore[valid-type]
 
-    from lndf.evaluation.runner import load_task_demos
+
+@dataclass
+class Args:
+    """Run the same trials under several transfer optimiser settings and compare success and time."""
+
+    task: TaskName = "mug_rack"
+    """Task of the column."""
+    test_class: Category = "mug"
+    """Test class of the column."""
+    pose: PoseKind = "upright"
+    """Pose kind."""
+    method: FieldMethod = "lndf"
+    """Transfer method (its shipped checkpoint)."""
+    trials: int = 10
+    """Trials per setting."""
+    seed: int = 0
+    """Evaluation seed."""
+    settings: tuple[SettingName, ...] = tuple(SETTINGS)
+    """Optimiser settings to run (names in ``SETTINGS``)."""
+    threads: int = 1
+    """Torch threads (1, as an eval worker)."""
+    out: Path | None = None
+    """Also append the rows as JSON lines to this file."""
+
+
+def main(args: Args) -> None:
+
+    from lndf.transfer.factory import load_task_demos
     from lndf.evaluation.trial import TrialSpec, run_trial
     from lndf.model import load_model
     from lndf.transfer.transfer import Transferer
@@ -84,4 +113,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

@@ -1,21 +1,27 @@
-"""Short pilot runs that chose the ``cpu`` training config: each variant trains for a fixed
-wall-time budget from the cpu config, then ``evaluate_model`` measures it on held-out objects.
-Prints one JSON line per variant (metrics, steps, CPU-minutes) and appends it to
-``<out>/pilots.jsonl``; docs/model.md records the figures.
+"""Health and rotated-copy metrics of the short pilot runs that chose the ``cpu`` training config.
+Feeds docs/model.md, "The `cpu` recipe" and the rotated-copy columns of "The default
+checkpoints".
 
-    nice -n 10 python scripts/pilot_cpu.py --variants adaptive24 adaptive32 --minutes 8 --threads 1
-    python scripts/pilot_cpu.py --checkpoints runs/pilots/adaptive24/model.pt lndf/assets/checkpoints/lndf_default.pt
+    nice -n 10 .venv/bin/python benchmarks/pilot_cpu.py --variants adaptive24 adaptive32 --minutes 8 --threads 1
+    .venv/bin/python benchmarks/pilot_cpu.py --variants adaptive24 temp01_anchors64_24 anchors64_24 \\
+        anchors64_w1_24 --minutes 10
+    .venv/bin/python benchmarks/pilot_cpu.py --checkpoints lndf/assets/checkpoints/lndf_default.pt
+
+Each variant trains for a fixed wall-time budget from the cpu config, then ``evaluate_model``
+measures it on held-out objects. Prints one JSON line per variant (metrics, steps, CPU-minutes)
+and appends it to ``<out>/pilots.jsonl``.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+import tyro
 
 from lndf.model import load_model
 from lndf.training.configs import get_config
@@ -72,18 +78,30 @@ def rotated_copy_metrics(model, batches: int = 4) -> dict:
             "pair_nn_err_mm": float(torch.stack(errors).mean())}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variants", nargs="*", default=[])
-    ap.add_argument("--checkpoints", nargs="*", type=Path, default=[],
-                    help="also measure these trained checkpoints (rotated-copy metrics only)")
-    ap.add_argument("--minutes", type=float, default=8.0)
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=Path("runs/pilots"))
-    ap.add_argument("--eval-objects", type=int, default=3)
-    args = ap.parse_args()
+@dataclass
+class Args:
+    """Train pilot variants of the cpu config for a fixed budget each and measure them."""
+
+    variants: tuple[str, ...] = ()
+    """Variants to train (names in ``variants()``: adaptive24, adaptive32, fixed15_24, ...)."""
+    checkpoints: tuple[Path, ...] = ()
+    """Also measure these trained checkpoints (rotated-copy metrics only)."""
+    minutes: float = 8.0
+    """Training wall time per variant."""
+    threads: int = 1
+    """Torch threads."""
+    out: Path = Path("runs/pilots")
+    """Folder of the variants' runs and of ``pilots.jsonl``."""
+    eval_objects: int = 3
+    """Held-out objects per category for ``evaluate_model``."""
+
+
+def main(args: Args) -> None:
     torch.set_num_threads(args.threads)
     table = variants(args.minutes)
+    unknown = sorted(set(args.variants) - set(table))
+    if unknown:
+        raise SystemExit(f"unknown variants {unknown}; choose from {', '.join(table)}")
     for name in args.variants:
         cfg = table[name].validate()
         t0 = time.perf_counter()
@@ -103,4 +121,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

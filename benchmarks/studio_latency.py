@@ -1,13 +1,15 @@
-"""Studio latencies as a user sees them in a real browser (headless Debian Chromium): page ready,
-Test grasp round trip (click -> the outcome's notification on the page), Record round trip
-(click -> "Recorded" on the page; the first Record of the process counted), and on the server
-alone: gizmo move -> collision feedback, Test grasp, Record. Medians over repeats; the results
-go in docs/studio.md.
+"""Studio latencies as a user sees them in a real browser, and the time to author five valid
+demos a task through the page. Feeds docs/studio.md, "Performance".
 
-    .venv/bin/python scripts/bench_studio.py [--repeats 5]
+    .venv/bin/python benchmarks/studio_latency.py --repeats 5
+    .venv/bin/python benchmarks/studio_latency.py --authoring
 
-The valid poses come from a child process (the oracle's landmark grasps, found by recording on a
-scratch session), so this process's first Record is a real first Record.
+Latencies (headless Debian Chromium): page ready, Test grasp round trip (click -> the outcome's
+notification on the page), Record round trip (click -> "Recorded" on the page; the first Record
+of the process counted), and on the server alone: gizmo move -> collision feedback, Test grasp,
+Record. Medians over repeats. The valid poses come from a child process (the oracle's landmark
+grasps, found by recording on a scratch session), so this process's first Record is a real
+first Record.
 
 With ``--authoring``: how long authoring five valid demos a task takes through the page alone,
 a scripted user who touches nothing but the page's controls. For each task the user types the
@@ -18,13 +20,10 @@ else tries the next seed. The clock runs from opening the page to the fifth "Rec
 notification. The first pose is one the oracle found (in a child process), standing in for the
 gizmo work a person does once: the figure is the page's and the machine's part of a session,
 not a person's thinking time.
-
-    .venv/bin/python scripts/bench_studio.py --authoring [--tasks mug_rack ...] [--demos 5]
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import shutil
@@ -33,42 +32,86 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import lndf  # noqa: F401  (before numpy: pins the CPU code paths)
+import numpy as np
+import tyro
+import viser
 
-import lndf  # noqa: E402, F401  (before numpy: pins the CPU code paths)
-import numpy as np  # noqa: E402
-import viser  # noqa: E402
-
-from lndf.tasks import TASK_NAMES, get_task  # noqa: E402
-from studio import Studio, StudioConfig  # noqa: E402
-from studio.app import rpy_deg_from_matrix  # noqa: E402
+from lndf.errors import LndfError
+from lndf.tasks import TASK_NAMES, TaskName, get_task
+from studio import Studio, StudioConfig
+from studio.app import rpy_deg_from_matrix
 
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]
 
-FIND_POSES = """
-import json, sys, tempfile
-from pathlib import Path
-sys.path.insert(0, {root!r})
-import lndf
-from studio import Studio, StudioConfig
-from tests.test_studio_server import author_valid_demos
-scratch = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task={task!r}))
-combos = author_valid_demos(scratch, {count})
-scratch.close()
-print(json.dumps([[g.tolist(), None if p is None else p.tolist()] for g, p in combos]))
-"""
 FIRST_OBJECT_SEED = 1_000_001
-"""The object ``author_valid_demos`` finds the poses on."""
+"""The object the valid poses are found on."""
+FIND_POSES = """
+import json, runpy, sys
+found = runpy.run_path(sys.argv[1], run_name="studio_latency_child")["find_valid_poses"](sys.argv[2], int(sys.argv[3]))
+print(json.dumps([[g.tolist(), None if p is None else p.tolist()] for g, p in found]))
+"""
+"""The child process: this file run as a module of functions (its ``main`` does not run), calling
+``find_valid_poses``; it imports only the installed ``lndf`` and ``studio``."""
+
+
+@dataclass
+class Args:
+    """Time the studio in a real browser and on the server, or author five demos a task through the page."""
+
+    repeats: int = 5
+    """Repeats of each latency measurement."""
+    authoring: bool = False
+    """Time authoring --demos valid demos a task through the page instead."""
+    tasks: tuple[TaskName, ...] = TASK_NAMES
+    """With --authoring: the tasks."""
+    demos: int = 5
+    """With --authoring: valid demos a task."""
+    first_seed: int = 1_000_020
+    """With --authoring: the first object seed suggested on."""
+
+
+def find_valid_poses(task: str, count: int) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """``count`` recordable (grasp, placement) pairs on the task's demo-class object
+    ``FIRST_OBJECT_SEED``, found as a user would with the gizmos (the oracle's landmark poses stand
+    in for the user's hand): each candidate grasp is tested, then up to four oracle placements,
+    and the first pair that records is kept; the next demo uses another grasp."""
+    from lndf.demos.oracle import grasp_candidates, placement_candidates
+
+    scratch = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task=task))
+    try:
+        scratch.new_object(scratch.task.demo_category, FIRST_OBJECT_SEED)
+        spec, obj, found = scratch.task, scratch.scene.obj, []
+        for T_obj_tcp in grasp_candidates(obj, spec.grasp_kind):
+            scratch.set_tcp(scratch.T_world_obj @ T_obj_tcp)
+            if not scratch.test_grasp().success:
+                continue
+            for T_place in placement_candidates(obj, spec.place_kind)[:4] if spec.has_place else [None]:
+                if T_place is not None:
+                    scratch.set_placement(T_place)
+                    if not scratch.test_place().success:
+                        continue
+                try:
+                    scratch.record()
+                except LndfError:  # the whole simulated demo failed: not recorded
+                    continue
+                found.append((scratch.T_world_tcp, T_place))
+                break
+            if len(found) == count:
+                return found
+        raise SystemExit(f"{task}: found only {len(found)} of {count} recordable demos")
+    finally:
+        scratch.close()
 
 
 def valid_poses(count: int, task: str = "mug_rack") -> list[tuple[np.ndarray, np.ndarray | None]]:
-    """``count`` recordable (grasp, placement) pairs on the task's object ``FIRST_OBJECT_SEED``."""
-    out = subprocess.run([sys.executable, "-c", FIND_POSES.format(root=str(ROOT), count=count, task=task)], check=True,
-                         capture_output=True, text=True).stdout
+    """``count`` recordable (grasp, placement) pairs, found in a child process (``find_valid_poses``)."""
+    out = subprocess.run([sys.executable, "-c", FIND_POSES, str(Path(__file__).resolve()), task, str(count)],
+                         check=True, capture_output=True, text=True).stdout
     return [(np.asarray(g), None if p is None else np.asarray(p)) for g, p in json.loads(out.strip().splitlines()[-1])]
 
 
@@ -202,14 +245,7 @@ def author(task_name: str, demos: int, seeds: range) -> dict:
             "total_s": times[-1] if times else float("nan"), "first_s": times[0] if times else float("nan")}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--authoring", action="store_true", help="time authoring --demos valid demos a task instead")
-    parser.add_argument("--tasks", nargs="+", default=list(TASK_NAMES), choices=TASK_NAMES, help="with --authoring")
-    parser.add_argument("--demos", type=int, default=5, help="with --authoring")
-    parser.add_argument("--first-seed", type=int, default=1_000_020, help="with --authoring: objects suggested on")
-    args = parser.parse_args()
+def main(args: Args) -> None:
     if args.authoring:
         print("| task | valid demos | suggestions tried | of them refused by Record | first demo | all demos |")
         print("|---|---|---|---|---|---|")
@@ -260,4 +296,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

@@ -1,15 +1,20 @@
-"""The descriptor design study: each candidate trains from the ``cpu`` recipe for the same wall-time
-budget, then is scored on validation objects (train-split seeds that training never sees), never
-on the test split. Appends one JSON line per candidate to ``<out>/study.jsonl`` and prints it;
-docs/model.md holds the table.
+"""Health metrics of descriptor design candidates, each trained for the same wall-time budget and
+scored on validation objects. Feeds docs/model.md, "The descriptor design study" (and, with
+``--tables``, its quick Table I and the clearance rows of docs/evaluation.md, "Collision
+clearance").
 
-    python scripts/design_study.py --candidates elndf elndf_xview --minutes 30 --threads 1
-    python scripts/design_study.py --checkpoints lndf/assets/checkpoints/lndf_default.pt   # score only
+    .venv/bin/python benchmarks/design_study.py --candidates elndf elndf_xview --minutes 30 --threads 1
+    .venv/bin/python benchmarks/design_study.py --checkpoints lndf/assets/checkpoints/lndf_default.pt   # score only
 
-Then the quick Table I of a candidate, on validation objects too:
+Each candidate trains from the ``cpu`` recipe for the same wall-time budget, then is scored on
+validation objects (train-split seeds that training never sees), never on the test split.
+Appends one JSON line per candidate to ``<out>/study.jsonl`` and prints it.
 
-    lndf eval --suite table1 --methods elndf --checkpoint runs/study/elndf/model.pt --trials 10 \\
-        --split val --out runs/study/elndf/table1
+Then the quick Table I of a candidate, on validation objects too, and its summary:
+
+    lndf eval suite --methods elndf --checkpoint runs/study/elndf_xview/model.pt --split val \\
+        --trials 5 --workers 1 --out runs/study/elndf_xview/table1
+    .venv/bin/python benchmarks/design_study.py --tables runs/study/control/table1 runs/study/elndf_xview/table1
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf": r(elndf, **cross_view_overrides(elndf, False)),
         "elndf_xview": elndf,
         "elndf_xview_noisy": r(elndf, sensor_noise=SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.02)),
+        "elndf_wide": r(elndf, elndf=r(elndf.elndf, channels=64)),
     }
 
 
@@ -50,11 +56,12 @@ class Study:
     """Train design candidates for a fixed budget each and score them on validation objects."""
 
     candidates: tuple[str, ...] = ()
-    """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy)."""
+    """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
+    elndf_wide)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
-    """Quick Table I folders (``lndf eval --suite table1 --out DIR``) to compare: overall
+    """Quick Table I folders (``lndf eval suite --out DIR``) to compare: overall
     successes per pose, within the demo class and across categories, on their common trials."""
     minutes: float = 30.0
     """Training wall time per candidate."""
@@ -63,7 +70,9 @@ class Study:
     objects_per_category: int = 6
     """Validation objects per category for the health metrics."""
     out: Path = Path("runs/study")
+    """Folder of the candidates' runs and of ``study.jsonl``."""
     data_root: Path = Path("runs/data")
+    """Training data shards (generated on first use)."""
 
 
 def _record(study: Study, line: dict) -> None:

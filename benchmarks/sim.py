@@ -1,18 +1,31 @@
-"""Benchmark the simulation layer against the issue's targets (medians of repeats).
+"""Scene build, grasp and place checks, full trajectories and camera clouds of the simulation
+layer, against its targets. Feeds docs/sim.md, "Performance".
+
+    .venv/bin/python benchmarks/sim.py --objects 5 --repeats 3
 
 Targets on a 2-core CPU machine: grasp check <= 0.5 s per trial, place check <= 0.5 s,
-4-camera cloud <= 0.3 s, full trajectory <= 1 s.
-
-    python scripts/bench_sim.py [--objects 6] [--repeats 3]
+4-camera cloud <= 0.3 s, full trajectory <= 1 s. Prints medians over the objects of the median
+of ``--repeats`` runs each.
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
+from dataclasses import dataclass
 
 import numpy as np
+import tyro
+
+
+@dataclass
+class Args:
+    """Time the simulation layer (scene, checks, trajectory, clouds) against its targets."""
+
+    objects: int = 6
+    """Objects per task."""
+    repeats: int = 3
+    """Runs of each measurement per object (the median is kept)."""
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -24,11 +37,7 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--objects", type=int, default=6, help="objects per task")
-    parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+def main(args: Args) -> None:
 
     from lndf.demos.generate import oracle_grasp, oracle_placement
     from lndf.objects.families import make_object
@@ -88,4 +97,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

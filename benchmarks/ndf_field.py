@@ -1,18 +1,25 @@
-"""NDF's pose optimiser with the network at every step (the reference) against a cached
-descriptor grid (as L-NDF's default), on the same Table I trial clouds, interleaved so machine
-load hits each setting alike. Per setting: median seconds per pose, and the median of the
-best pose's energy on the true network (lower is better), so a faster field is only taken if it
-finds poses that are as good.
+"""Seconds a pose and true-network energy of NDF's optimiser with the network at every step
+against a cached descriptor grid. Feeds docs/evaluation.md, "Per pose: starts, steps and query
+points" (the **NDF** paragraph).
 
-    .venv/bin/python scripts/bench_ndf_field.py [--task mug_rack] [--test-class mug] [--trials 4] [--threads 1]
+    .venv/bin/python benchmarks/ndf_field.py --trials 2
+
+The reference (the network at every step) and cached grids (as L-NDF's default) run on the same
+Table I trial clouds, interleaved so machine load hits each setting alike. Per setting: median
+seconds per pose, and the median of the best pose's energy on the true network (lower is
+better), so a faster field is only taken if it finds poses that are as good.
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+import tyro
+
+from lndf.tasks import Category, PoseKind, TaskName
 
 SETTINGS = {
     "network": {"field": "network"},
@@ -22,18 +29,29 @@ SETTINGS = {
 }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--task", default="mug_rack")
-    parser.add_argument("--test-class", default="mug")
-    parser.add_argument("--pose", default="upright")
-    parser.add_argument("--trials", type=int, default=4)
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
-    args = parser.parse_args()
+@dataclass
+class Args:
+    """Compare NDF's network-at-every-step field with cached descriptor grids on Table I trials."""
+
+    task: TaskName = "mug_rack"
+    """Task of the column."""
+    test_class: Category = "mug"
+    """Test class of the column."""
+    pose: PoseKind = "upright"
+    """Pose kind."""
+    trials: int = 4
+    """Trials (each transfers a grasp and, where the task has one, a placement)."""
+    threads: int = 1
+    """Torch threads (1, as an eval worker)."""
+    settings: tuple[Literal["network", "cached_32", "cached_40", "cached_48"], ...] = (
+        "network", "cached_32", "cached_40", "cached_48")
+    """Fields to compare: the network, or a cached grid of 32, 40 or 48 vertices a side."""
+
+
+def main(args: Args) -> None:
     import torch
 
-    from lndf.evaluation.runner import load_task_demos
+    from lndf.transfer.factory import load_task_demos
     from lndf.evaluation.trial import TrialSpec, sample_world
     from lndf.model import load_model
     from lndf.transfer.optimizer import _energies
@@ -74,4 +92,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

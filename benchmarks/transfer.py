@@ -1,26 +1,44 @@
 """Per-step cost of the transfer optimiser's field evaluation (forward + backward to the points)
-for 20 initialisations x 1000 query points, and what each speed-up bought:
+for 20 initialisations x 1000 query points. Feeds docs/evaluation.md, "Per optimiser step".
+
+    .venv/bin/python benchmarks/transfer.py --threads 1 2 --repeats 7
+
+What each speed-up bought:
 
 - network field, weights trainable (every backward also computes weight gradients) vs frozen;
 - cached descriptor grid read by torch's ``grid_sample`` (its CPU backward scatters into the
   whole volume) vs ``lndf.transfer.grid_field`` (8-corner gather, analytic position gradient).
-
-    .venv/bin/python scripts/bench_transfer.py [--repeats 5] [--threads 1 2] [--checkpoint CKPT]
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
+import tyro
 from torch.nn import functional as F
 
 from lndf.model import load_model
 from lndf.objects.families import make_object
 from lndf.transfer.grid_field import GridField
+
+
+@dataclass
+class Args:
+    """Time one optimiser step's field evaluation: the network, and cached grids read two ways."""
+
+    repeats: int = 5
+    """Timed steps per field (the median is printed)."""
+    threads: tuple[int, ...] = (1, 2)
+    """Torch thread counts, one table block each."""
+    resolution: int = 56
+    """Vertices a side of the cached grid."""
+    checkpoint: Path | None = None
+    """L-NDF checkpoint (default: the shipped one)."""
 
 
 def _grid_sample_field(field: GridField):
@@ -45,13 +63,7 @@ def _median_ms(fn, points, repeats: int) -> float:
     return statistics.median(times) * 1000
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--resolution", type=int, default=56)
-    parser.add_argument("--checkpoint", default=None)
-    args = parser.parse_args()
+def main(args: Args) -> None:
     model = load_model(args.checkpoint).eval()
     cloud = np.asarray(make_object("mug", 1_000_001).mesh.sample(3000, seed=0))
     with torch.no_grad():
@@ -76,4 +88,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

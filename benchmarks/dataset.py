@@ -1,25 +1,43 @@
-"""Benchmark the LeRobot dataset toolkit: export frames/s (without and with video) and load time.
+"""The LeRobot dataset toolkit's export frames/s (without and with video), load time and sizes.
+Feeds docs/dataset.md, "Performance".
 
-    python scripts/bench_dataset.py [--episodes 100] [--repeats 3] [--video-episodes 10]
+    .venv/bin/python benchmarks/dataset.py --episodes 20 --video-episodes 10 --repeats 1
 
 Video exports: one scene camera, then the default (the four scene cameras and the wrist
 camera). Demos are verified oracle demos of the four tasks (``--distinct`` of them, ~0.5 s each),
 cycled to ``--episodes`` episodes (each copy gets its own episode id). Prints medians of
-``--repeats`` runs; figures go to docs/dataset.md.
+``--repeats`` runs.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import shutil
 import statistics
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import lndf  # noqa: F401  (first: pins the CPU code path before numpy loads)
 import numpy as np
+import tyro
+
+
+@dataclass
+class Args:
+    """Time exporting oracle demos as a LeRobot dataset (without and with video) and loading it."""
+
+    episodes: int = 100
+    """Episodes in the exported dataset (the distinct demos cycled)."""
+    distinct: int = 8
+    """Distinct oracle demos to make (over the four tasks)."""
+    video_episodes: int = 10
+    """Episodes in the video exports."""
+    repeats: int = 3
+    """Runs of each measurement (the median is printed)."""
+    image_size: tuple[int, int] = (320, 240)
+    """Video frame width and height (pixels)."""
 
 
 def make_demos(distinct: int, episodes: int):
@@ -48,14 +66,7 @@ def timed(fn, repeats: int) -> list[float]:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--distinct", type=int, default=8)
-    ap.add_argument("--video-episodes", type=int, default=10)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--image-size", type=int, nargs=2, default=(320, 240))
-    args = ap.parse_args()
+def main(args: Args) -> None:
 
     from lndf.dataset import _lerobot, export_demos, load_demos
     from lndf.dataset.render import rgb_available
@@ -123,4 +134,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))

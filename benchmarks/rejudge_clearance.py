@@ -1,15 +1,17 @@
-"""Judge finished evaluation trials again with collision clearance, without transferring again.
+"""Paired overall successes of finished Table I trials judged again with collision clearance,
+without transferring again. Feeds docs/evaluation.md, "Collision clearance" (and the records of
+docs/table1_clearance/).
+
+    .venv/bin/python benchmarks/rejudge_clearance.py --records docs/table1/records \\
+        --out runs/table1_clearance --methods lndf --workers 2
+    lndf eval suite --methods lndf --clearance --report-only --out runs/table1_clearance
 
 Clearance only moves a method's answer after the method has found it, so a column's recorded
-poses are what an ``lndf eval --clearance`` run would have found: each trial's world (object,
-pose, observed cloud) is rebuilt from its seed, the recorded grasp and placement are cleared
-against that cloud and checked in physics again. The output folders are laid out (and their
-config.json written) as ``lndf eval --suite table1 --clearance --out OUT`` writes them, so the
-report, and any further trials, come from ``lndf eval`` itself:
-
-    python scripts/rejudge_clearance.py --records docs/table1/records --out runs/table1_clearance \\
-        --methods lndf --workers 2
-    lndf eval --suite table1 --methods lndf --clearance --report-only --out runs/table1_clearance
+poses are what an ``lndf eval column --clearance`` run would have found: each trial's world
+(object, pose, observed cloud) is rebuilt from its seed, the recorded grasp and placement are
+cleared against that cloud and checked in physics again. The output folders are laid out (and
+their config.json written) as ``lndf eval suite --clearance --out OUT`` writes them, so the
+report, and any further trials, come from ``lndf eval`` itself.
 
 Resumable (trials already in the output are skipped). Poses are recorded to 1e-6 m, so a replayed
 trial equals a fresh clearance run's except where a pose sits within a micrometre of a lattice
@@ -18,6 +20,7 @@ decision.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -31,6 +34,7 @@ from tqdm import tqdm
 
 from lndf.errors import LndfError
 from lndf.evaluation import runner
+from lndf.evaluation.config import EvalConfig
 from lndf.evaluation.trial import TrialSpec, run_trial
 from lndf.geometry import invert_T
 from lndf.tasks import get_task
@@ -44,7 +48,7 @@ class Args:
     """Re-judge recorded Table I trials with collision clearance."""
 
     records: Path
-    """A ``lndf eval --suite table1`` output folder (pose/method/task__class/trials.jsonl)."""
+    """An ``lndf eval suite`` output folder (pose/method/task__class/trials.jsonl)."""
     out: Path
     """Where the re-judged columns go (same layout)."""
     methods: tuple[str, ...] = ("lndf",)
@@ -102,11 +106,12 @@ def main(args: Args) -> None:
         column = config_path.parent
         out = args.out / column.relative_to(args.records)
         records = runner.read_records(column / "trials.jsonl")
-        cfg = runner.EvalConfig(stored["task"], stored["method"], stored["pose"], max(records, default=0) + 1, out,
-                                stored["test_class"],
-                                None, stored.get("demos"), stored.get("checkpoint"), 1, stored["seed"],
-                                split=stored.get("split", "test"), clearance=True)
-        source = runner.EvalConfig(**{**cfg.__dict__, "out": column, "clearance": False})
+        optional = lambda key: None if stored.get(key) is None else Path(stored[key])  # noqa: E731
+        cfg = EvalConfig(task=stored["task"], method=stored["method"], pose=stored["pose"],
+                         trials=max(records, default=0) + 1, out=out, test_class=stored["test_class"],
+                         demos=optional("demos"), checkpoint=optional("checkpoint"), workers=1, seed=stored["seed"],
+                         split=stored.get("split", "test"), clearance=True)
+        source = dataclasses.replace(cfg, out=column, clearance=False)
         if not runner._same_settings(stored["method_settings"], runner._method_settings(source)):
             raise SystemExit(f"{column} was run with another checkpoint or other transfer settings than this "
                              "checkout's; re-judging it here would mix two methods")

@@ -1,33 +1,48 @@
-"""How the Geom baseline picks its demo: for each trial of one Table I column, register the test
-cloud to every demo cloud (FPFH + RANSAC + point-to-plane ICP, exactly as ``lndf.transfer.geom``)
-and compare each registration's rotation with the true one (procedural objects share a canonical
-frame, handle toward +x). Prints, per trial, the demo Geom picks by ICP fitness, its rotation
-error, and how many of the demos' registrations were right; then the fraction of trials where
-the pick was right against the fraction where any demo was.
+"""How the Geom baseline picks its demo: the rotation error of each demo's registration and of the
+one Geom picks by ICP fitness, per trial of one Table I column. Feeds docs/evaluation.md, "The
+baselines" (Geom on mugs).
 
-    .venv/bin/python scripts/geom_registration.py --task mug_rack --test-class mug --trials 10
+    .venv/bin/python benchmarks/geom_registration.py --task mug_rack --test-class mug --trials 10
 
-For a rotationally symmetric test class (bowl, bottle) only the tilt of the axis counts.
+For each trial the test cloud is registered to every demo cloud (FPFH + RANSAC + point-to-plane
+ICP, exactly as ``lndf.transfer.geom``) and each registration's rotation is compared with the
+true one (procedural objects share a canonical frame, handle toward +x). Prints, per trial, the
+demo Geom picks by ICP fitness, its rotation error, and how many of the demos' registrations
+were right; then the fraction of trials where the pick was right against the fraction where any
+demo was. For a rotationally symmetric test class (bowl, bottle) only the tilt of the axis counts.
 """
 
 from __future__ import annotations
 
-import argparse
+from dataclasses import dataclass
 
 import numpy as np
+import tyro
+
+from lndf.tasks import Category, PoseKind, TaskName
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", default="mug_rack")
-    parser.add_argument("--test-class", default="mug")
-    parser.add_argument("--pose", default="upright", choices=["upright", "arbitrary"])
-    parser.add_argument("--trials", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--right-deg", type=float, default=20.0, help="a registration within this is right")
-    args = parser.parse_args()
+@dataclass
+class Args:
+    """Check Geom's registrations and its pick of demo against the true rotation, per trial."""
 
-    from lndf.evaluation.runner import load_task_demos
+    task: TaskName = "mug_rack"
+    """Task of the column."""
+    test_class: Category = "mug"
+    """Test class of the column."""
+    pose: PoseKind = "upright"
+    """Pose kind."""
+    trials: int = 10
+    """Trials 0 to N-1 of the column."""
+    seed: int = 0
+    """Evaluation seed (the column's)."""
+    right_deg: float = 20.0
+    """A registration within this many degrees of the true rotation is right."""
+
+
+def main(args: Args) -> None:
+
+    from lndf.transfer.factory import load_task_demos
     from lndf.evaluation.trial import TrialSpec, sample_world
     from lndf.geometry import rotation_angle_deg
     from lndf.transfer.geom import GeomConfig, prepare, register_to_demos
@@ -64,4 +79,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args))
