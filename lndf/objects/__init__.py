@@ -7,6 +7,8 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "decompose": ("CoacdParams", "collision_hulls", "decompose_many", "revolved_convex_parts",),
     "families": ("CATEGORIES", "TRAIN_CATEGORIES", "ProceduralObject", "make_object",),
     "handles": ("HandleGeometry", "HandleSpec", "attach_handle",),
-    "io": ("ImportOptions", "ImportReport", "import_mesh", "read_mesh_file", "save_mesh",),
+    "formats": ("READ_FORMATS", "UpAxis", "Units", "WRITE_FORMATS", "mesh_files"),
+    "io": ("ImportOptions", "ImportReport", "import_mesh", "read_mesh_file", "require_watertight", "save_mesh",),
+    "ref": ("ObjectRef",),
     "sets": ("ObjectEntry", "ObjectSet", "generate_set", "split_seeds",),
 })
