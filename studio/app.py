@@ -46,6 +46,7 @@ log = logging.getLogger("lndf.studio")
 DEMO_TARGET = (5, 10)
 COLLISION_RGB = (230, 40, 40)
 GHOST_RGB = (90, 160, 230)
+TOOLS_LABEL = "Show mesh, export and preview tools"
 MOVE_MERGE_S = 0.6
 """Pose updates of one kind closer together than this are one move for Undo move (a gizmo drag
 sends a dozen)."""
@@ -115,6 +116,7 @@ class Studio:
         self.status = "ready"
         self._playback_token = 0
         self._gui: dict[str, Any] = {}
+        self._tools_lock = threading.Lock()  # two tabs may ask for the tools at once
         self._syncing = False  # True while the server writes pose fields (their callbacks then do nothing)
         self._moves: list[tuple[str, np.ndarray]] = []
         """Undo move: (``"gripper"`` | ``"placement"``, pose before the move)."""
@@ -705,7 +707,7 @@ class Studio:
         if choice.kind == "procedural":
             g["category"].value = choice.category
             g["seed"].value = int(choice.seed)
-        else:
+        elif "mesh_path" in g:
             g["mesh_path"].value = choice.mesh_file or ""
         g["scale"].value = float(choice.scale)
         g["object_name"].content = f"In the scene: **{self.current_object.object_id}**"
@@ -766,18 +768,6 @@ class Studio:
             g["scale"] = gui.add_slider("Scale", min=0.5, max=2.0, step=0.01, initial_value=float(self.session.state.object.scale))
             self._button("Load object", lambda client: self._gui_load_object())
             self._button("New random instance", lambda client: self._gui_random_object())
-            g["mesh_path"] = gui.add_text("Mesh file (in session)", initial_value="")
-            self._button("Load mesh file", lambda client: self._set_status(self.load_mesh(g["mesh_path"].value, g["scale"].value)))
-            upload = gui.add_upload_button("Upload mesh", mime_type="*/*")
-            upload.on_upload(lambda event: self._report(lambda: self._set_status(
-                self.upload_mesh(upload.value.name, upload.value.content, g["scale"].value)), client=event.client))
-            refuse_oversize_uploads(srv, upload, MAX_UPLOAD_BYTES, self._upload_refused)
-            g["handle_shape"] = gui.add_dropdown("Handle shape", ("round", "D", "angled"), initial_value="round")
-            g["handle_height"] = gui.add_slider("Handle height", min=0.2, max=0.8, step=0.01, initial_value=0.5)
-            g["handle_azimuth"] = gui.add_slider("Handle azimuth (deg)", min=-180, max=180, step=5, initial_value=0)
-            self._button("Attach handle", lambda client: self._set_status(self.attach_handle(
-                shape=g["handle_shape"].value, height_frac=float(g["handle_height"].value),
-                azimuth_deg=float(g["handle_azimuth"].value))))
         with gui.add_folder("Gripper"):
             g["width"] = gui.add_slider("Opening (m)", min=0.0, max=0.08, step=0.001, initial_value=float(self.session.state.opening_m))
             g["width"].on_update(lambda event: self._report(self._gui_opening, client=event.client))
@@ -807,19 +797,12 @@ class Studio:
             self._button("Replay", lambda client: self.replay(g["demo_list"].value))
             self._button("Delete", lambda client: (self.delete_demo(g["demo_list"].value), self._set_status("deleted")))
             self._button("Undo", lambda client: self._set_status(f"undid {self.undo() or 'nothing'}"))
-        with gui.add_folder("Export"):
-            g["dataset_name"] = gui.add_text("Dataset folder", initial_value="dataset")
-            self._button("Export LeRobot dataset",
-                         lambda client: self._set_status(f"exported to {self.export(g['dataset_name'].value)}"))
-            g["repo_id"] = gui.add_text("Hub repo id", initial_value="", hint="USER/NAME; token from HF_TOKEN")
-            g["private"] = gui.add_checkbox("Private", initial_value=True)
-            self._button("Push to the Hub", lambda client: self._set_status(
-                f"pushed: {self.push(g['repo_id'].value, g['dataset_name'].value, g['private'].value)}"))
-
-        with gui.add_folder("Transfer preview"):
-            g["preview_category"] = gui.add_dropdown("New object class", CATEGORIES, initial_value="bowl_handle")
-            g["preview_seed"] = gui.add_number("New object seed", initial_value=1_000_100, min=0, step=1)
-            self._button("Transfer demos (L-NDF)", self._gui_preview)
+        with gui.add_folder("More tools") as g["tools_folder"]:
+            # Built on demand: the first screen holds what every demo needs, so the page is ready
+            # sooner (each control costs the browser time to mount, and viser mounts collapsed
+            # folders' controls too).
+            g["tools_button"] = self._button(TOOLS_LABEL, lambda client: self.show_tools(),
+                                             hint="mesh files and uploads, handles, export and the Hub, transfer preview")
 
         tcp = srv.scene.add_transform_controls("/gizmo/tcp", scale=0.12, depth_test=False)
         tcp.on_update(lambda event: self._report(self._gui_tcp_moved, client=event.client))
@@ -840,6 +823,46 @@ class Studio:
             self._camera_preset(client, "front")
 
         self._refresh_demo_list()
+
+    def show_tools(self) -> None:
+        """Add the panel's less frequent tools (once): your own mesh files and uploads, handles,
+        export and the Hub, and the transfer preview."""
+        with self._tools_lock:
+            self._build_tools()
+
+    def _build_tools(self) -> None:
+        g, gui, srv = self._gui, self.server.gui, self.server
+        if "mesh_path" in g or "tools_folder" not in g:
+            return
+        g["tools_button"].remove()
+        with g["tools_folder"]:
+            with gui.add_folder("Mesh files and handles"):
+                g["mesh_path"] = gui.add_text("Mesh file (in session)", initial_value="")
+                self._button("Load mesh file", lambda client: self._set_status(self.load_mesh(g["mesh_path"].value, g["scale"].value)))
+                upload = gui.add_upload_button("Upload mesh", mime_type="*/*")
+                upload.on_upload(lambda event: self._report(lambda: self._set_status(
+                    self.upload_mesh(upload.value.name, upload.value.content, g["scale"].value)), client=event.client))
+                refuse_oversize_uploads(srv, upload, MAX_UPLOAD_BYTES, self._upload_refused)
+                g["handle_shape"] = gui.add_dropdown("Handle shape", ("round", "D", "angled"), initial_value="round")
+                g["handle_height"] = gui.add_slider("Handle height", min=0.2, max=0.8, step=0.01, initial_value=0.5)
+                g["handle_azimuth"] = gui.add_slider("Handle azimuth (deg)", min=-180, max=180, step=5, initial_value=0)
+                self._button("Attach handle", lambda client: self._set_status(self.attach_handle(
+                    shape=g["handle_shape"].value, height_frac=float(g["handle_height"].value),
+                    azimuth_deg=float(g["handle_azimuth"].value))))
+            with gui.add_folder("Export"):
+                g["dataset_name"] = gui.add_text("Dataset folder", initial_value="dataset")
+                self._button("Export LeRobot dataset",
+                             lambda client: self._set_status(f"exported to {self.export(g['dataset_name'].value)}"))
+                g["repo_id"] = gui.add_text("Hub repo id", initial_value="", hint="USER/NAME; token from HF_TOKEN")
+                g["private"] = gui.add_checkbox("Private", initial_value=True)
+                self._button("Push to the Hub", lambda client: self._set_status(
+                    f"pushed: {self.push(g['repo_id'].value, g['dataset_name'].value, g['private'].value)}"))
+
+            with gui.add_folder("Transfer preview"):
+                g["preview_category"] = gui.add_dropdown("New object class", CATEGORIES, initial_value="bowl_handle")
+                g["preview_seed"] = gui.add_number("New object seed", initial_value=1_000_100, min=0, step=1)
+                self._button("Transfer demos (L-NDF)", self._gui_preview)
+        self._sync_object_panel()
 
     def _upload_refused(self, client, filename: str, size_bytes: int) -> None:
         text = (f"{filename[:60]}: {size_bytes / 1e6:.1f} MB is over the {MAX_UPLOAD_BYTES // 2**20} MB upload limit; "

@@ -15,6 +15,7 @@ import viser
 
 from lndf.geometry import matrix_from_quat_wxyz
 from studio import Studio, StudioConfig
+from studio.app import TOOLS_LABEL
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
@@ -67,6 +68,12 @@ def page(studio):
 
 def _click(page, label: str) -> None:
     page.get_by_role("button", name=label, exact=True).click()
+
+
+def _show_tools(page) -> None:
+    """Open the panel's on-demand tools (mesh files, handles, export, preview), as a user would."""
+    _click(page, TOOLS_LABEL)
+    page.get_by_role("button", name="Export LeRobot dataset", exact=True).wait_for(timeout=60_000)
 
 
 def test_author_and_export_in_the_browser(studio, page):
@@ -123,6 +130,7 @@ def test_author_and_export_in_the_browser(studio, page):
     _click(page, "Delete")
     _wait(lambda: len(studio.session.state.demos) == 1, what="Delete", studio=studio)
 
+    _show_tools(page)
     _click(page, "Export LeRobot dataset")
     root = studio.session.root / "export" / "dataset"
     _wait(lambda: (root / "meta" / "info.json").is_file(), timeout_s=120, what="the exported dataset", studio=studio)
@@ -155,8 +163,9 @@ def test_author_on_an_uploaded_mesh_and_on_a_handle_attached_in_the_page(tmp_pat
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.set_default_timeout(120_000)  # software WebGL on a loaded 2-core machine is slow to settle
             page.goto(f"http://127.0.0.1:{server.get_port()}")
-            page.get_by_role("button", name="Upload mesh", exact=True).wait_for(timeout=60_000)
+            page.get_by_role("button", name=TOOLS_LABEL, exact=True).wait_for(timeout=60_000)
             _wait(lambda: next(iter(server.get_clients().values()), None), what="a connected client")
+            _show_tools(page)
             with page.expect_file_chooser() as chooser:
                 _click(page, "Upload mesh")
             chooser.value.set_files(str(cup))
@@ -242,6 +251,7 @@ def test_guidance_typed_pose_notifications_panel_and_an_oversize_upload_in_the_p
             assert page.locator(f"[id='{page.locator('label', has_text='Seed').first.get_attribute('for')}']"
                                 ).input_value() == "1000003"
 
+            _show_tools(page)
             with page.expect_file_chooser() as chooser:
                 _click(page, "Upload mesh")
             t0 = time.time()

@@ -3,6 +3,8 @@ upload limits."""
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 import trimesh
@@ -12,6 +14,7 @@ from lndf.errors import LndfError
 from lndf.geometry import make_T
 from studio import Studio, StudioConfig
 from studio._session import MAX_UPLOAD_BYTES, SessionError
+from studio.app import TOOLS_LABEL
 from tests.mesh_corpus import use_coarse_coacd
 
 
@@ -370,6 +373,7 @@ def test_bug_an_oversize_upload_is_refused_when_it_starts_not_after_the_transfer
     from viser import _messages
 
     studio = Studio(StudioConfig(session=tmp_path, task="bottle_shelf"), server)
+    studio.show_tools()
     (upload,) = [h for h in server.gui._gui_input_handle_from_uuid.values() if getattr(h, "label", "") == "Upload mesh"]
     websock = server._websock_server
     size = MAX_UPLOAD_BYTES + 13 * 2**20
@@ -428,3 +432,26 @@ def test_bug_snap_roll_on_a_sideways_approach_keeps_the_closing_axis_level(tmp_p
     studio.snap_roll()
     assert abs(abs(studio.T_world_tcp[0, 1]) - 1.0) < 1e-9, "from above it still closes radially, across the wall"
     studio.close()
+
+
+def test_the_less_frequent_tools_are_added_once_on_demand(tmp_path, server):
+    """The first screen holds what every demo needs (the page is ready sooner); mesh files,
+    handles, export and the preview are one click away, built once even when two tabs ask."""
+    studio = Studio(StudioConfig(session=tmp_path, task="mug_rack"), server)
+
+    def labels() -> list[str]:
+        return [getattr(h, "label", "") for h in server.gui._gui_input_handle_from_uuid.values()]
+
+    assert TOOLS_LABEL in labels() and "Upload mesh" not in labels() and "Export LeRobot dataset" not in labels()
+    tabs = [threading.Thread(target=studio.show_tools) for _ in range(2)]
+    for t in tabs:
+        t.start()
+    for t in tabs:
+        t.join()
+    assert TOOLS_LABEL not in labels()
+    assert [labels().count(x) for x in ("Upload mesh", "Attach handle", "Export LeRobot dataset",
+                                        "Transfer demos (L-NDF)")] == [1, 1, 1, 1]
+    studio.show_tools()
+    assert labels().count("Upload mesh") == 1
+    studio.close()
+
