@@ -19,6 +19,7 @@ Then the quick Table I of a candidate, on validation objects too, and its summar
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import dataclasses
 import json
 import time
@@ -31,7 +32,7 @@ import tyro
 from lndf.model import load_model
 from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
 from lndf.training.data import SensorNoise
-from lndf.training.metrics import EvalConfig, evaluate_model
+from lndf.training.metrics import HealthConfig, evaluate_model
 from lndf.training.trainer import train
 
 
@@ -84,7 +85,7 @@ def _record(study: Study, line: dict) -> None:
 
 def _score(path: Path, study: Study) -> dict:
     t0 = time.perf_counter()
-    metrics = evaluate_model(load_model(path), EvalConfig(objects_per_category=study.objects_per_category, split="val"))
+    metrics = evaluate_model(load_model(path), HealthConfig(objects_per_category=study.objects_per_category, split="val"))
     return {**{k: round(v, 4) for k, v in metrics.items()}, "score_min": round((time.perf_counter() - t0) / 60, 2)}
 
 

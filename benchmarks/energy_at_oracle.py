@@ -12,6 +12,7 @@ trial records when ``--records`` names them (same seed, same trials).
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import json
 import statistics
 from dataclasses import dataclass

@@ -14,6 +14,7 @@ demo was. For a rotationally symmetric test class (bowl, bottle) only the tilt o
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 from dataclasses import dataclass
 
 import numpy as np

@@ -10,6 +10,7 @@ the voxel edge, for fixed half extents and for the adaptive extent (margin x clo
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 from dataclasses import dataclass
 
 import numpy as np

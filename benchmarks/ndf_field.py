@@ -12,6 +12,7 @@ better), so a faster field is only taken if it finds poses that are as good.
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import statistics
 from dataclasses import dataclass
 from typing import Literal

@@ -8,6 +8,7 @@ Prints medians over the objects of each class.
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import statistics
 import tempfile
 import time

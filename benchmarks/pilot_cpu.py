@@ -14,6 +14,7 @@ and appends it to ``<out>/pilots.jsonl``.
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import dataclasses
 import json
 import time
@@ -25,7 +26,7 @@ import tyro
 
 from lndf.model import load_model
 from lndf.training.configs import get_config
-from lndf.training.metrics import EvalConfig, evaluate_model
+from lndf.training.metrics import HealthConfig, evaluate_model
 from lndf.training.trainer import data_sampler, train
 
 
@@ -107,7 +108,7 @@ def main(args: Args) -> None:
         t0 = time.perf_counter()
         summary = train(cfg, args.out / name, data_root=Path("runs/data"), device="cpu", progress=False)
         model = load_model(args.out / name / "model.pt")
-        metrics = evaluate_model(model, EvalConfig(objects_per_category=args.eval_objects))
+        metrics = evaluate_model(model, HealthConfig(objects_per_category=args.eval_objects))
         metrics |= rotated_copy_metrics(model)
         line = {"variant": name, "steps": summary.steps_done, "train_min": round(summary.elapsed_s / 60, 2),
                 "threads": args.threads, **{k: round(v, 4) for k, v in metrics.items()},

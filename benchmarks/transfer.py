@@ -12,6 +12,7 @@ What each speed-up bought:
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import statistics
 import time
 from dataclasses import dataclass

@@ -11,6 +11,7 @@ the poses. The settings are ``transfer_settings.py``'s, imported from this scrip
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import statistics
 import time
 from dataclasses import dataclass

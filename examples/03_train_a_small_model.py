@@ -31,7 +31,7 @@ from lndf.geometry import make_T, rotation_about_axis, transform_points
 from lndf.model import load_model
 from lndf.objects import make_object, split_seeds
 from lndf.training import DataConfig, camera_cloud, evaluate_model, format_metrics, get_config, landmark_points, train
-from lndf.training import EvalConfig as HealthConfig
+from lndf.training import HealthConfig
 
 
 @dataclasses.dataclass

@@ -11,6 +11,7 @@ model and training configs + measured metrics + provenance, no optimiser state) 
 
 from __future__ import annotations
 
+import lndf  # noqa: F401, I001  first: pins the CPU code paths before numpy and torch load
 import json
 import os
 import tempfile
@@ -22,7 +23,7 @@ import tyro
 
 from lndf.model import default_checkpoint_path, read_checkpoint, save_checkpoint
 from lndf.model.checkpoint import build_model
-from lndf.training.metrics import EvalConfig, evaluate_model
+from lndf.training.metrics import HealthConfig, evaluate_model
 
 MAX_BYTES = 20 * 1024 * 1024
 
@@ -50,7 +51,7 @@ def main(args: Args) -> None:
     model.load_state_dict(payload["state_dict"])
     metrics = {}
     if args.eval_objects > 0:
-        metrics = evaluate_model(model, EvalConfig(objects_per_category=args.eval_objects), progress=True)
+        metrics = evaluate_model(model, HealthConfig(objects_per_category=args.eval_objects), progress=True)
     provenance = {"run": str(args.run), "source": src.name, "step": int(payload["step"]),
                   "train_minutes": round(float(payload["elapsed_s"]) / 60, 1),
                   "eval_objects_per_category": args.eval_objects,

@@ -7,7 +7,7 @@ import torch
 
 from lndf.model import LNDFConfig, LNDFNet
 from lndf.objects.families import make_object
-from lndf.training.metrics import EvalConfig, evaluate_model, landmark_points
+from lndf.training.metrics import HealthConfig, evaluate_model, landmark_points
 
 
 def test_landmarks_lie_on_their_features():
@@ -24,7 +24,7 @@ def test_landmarks_lie_on_their_features():
 def test_evaluate_reports_all_metrics():
     torch.manual_seed(0)
     net = LNDFNet(LNDFConfig(c_dim=8, hidden_dim=16, grid_resolution=8, unet_f_maps=8, unet_levels=2))
-    cfg = EvalConfig(objects_per_category=1, cloud_source="surface", cloud_points=300, iou_points=2000,
+    cfg = HealthConfig(objects_per_category=1, cloud_source="surface", cloud_points=300, iou_points=2000,
                      se3_points=200, se3_transforms=1, corr_points=50, candidate_points=400)
     m = evaluate_model(net, cfg)
     for key in ("occupancy_iou", "se3_cosine", "corr_err_mm_same", "corr_err_mm_instance", "corr_err_mm_cross"):

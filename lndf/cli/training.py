@@ -93,12 +93,12 @@ class ModelEvalCommand:
         import json
 
         from lndf.model import load_model
-        from lndf.training.metrics import EvalConfig, evaluate_model, format_metrics
+        from lndf.training.metrics import HealthConfig, evaluate_model, format_metrics
         from lndf.training.trainer import resolve_device
 
         device = resolve_device(self.device)
         model = load_model(self.checkpoint, kind=self.kind, device=device)
-        cfg = EvalConfig(objects_per_category=self.objects_per_category, cloud_source=self.cloud_source, seed=self.seed,
+        cfg = HealthConfig(objects_per_category=self.objects_per_category, cloud_source=self.cloud_source, seed=self.seed,
                          split=self.split)
         metrics = evaluate_model(model, cfg, device=device, progress=True)
         print(format_metrics(metrics))

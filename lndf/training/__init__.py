@@ -9,6 +9,6 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
         "surface_cloud",),
     "configs": ("CONFIG_NAMES", "TrainConfig", "config_from_dict", "get_config",),
     "losses": ("CONTRAST_MODES", "contrastive_loss", "distance_targets", "occupancy_bce", "sample_contrast_indices",),
-    "metrics": ("EvalConfig", "evaluate_model", "format_metrics", "landmark_points",),
+    "metrics": ("HealthConfig", "evaluate_model", "format_metrics", "landmark_points",),
     "trainer": ("RunError", "TrainSummary", "resolve_device", "train", "training_step", "validate",),
 })

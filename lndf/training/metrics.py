@@ -31,7 +31,7 @@ from lndf.geometry import make_T, random_rotation, transform_points
 from lndf.objects.families import ProceduralObject, make_object
 from lndf.training.data import VAL_SEED_RANGE, CloudFn, camera_cloud, surface_cloud
 
-__all__ = ["EvalConfig", "landmark_points", "evaluate_model", "format_metrics"]
+__all__ = ["HealthConfig", "landmark_points", "evaluate_model", "format_metrics"]
 
 TEST_SEED_START = 1_000_000
 INSTANCE_PAIRS = (("mug", "mug", ("rim", "handle")), ("bowl", "bowl", ("rim",)), ("bottle", "bottle", ("neck",)))
@@ -40,7 +40,7 @@ CROSS_PAIRS = (("mug", "bowl_handle", ("rim", "handle")), ("bowl", "mug", ("rim"
 
 
 @dataclass(frozen=True)
-class EvalConfig:
+class HealthConfig:
     """What ``lndf model eval`` measures on."""
 
     objects_per_category: int = 6
@@ -77,7 +77,7 @@ def landmark_points(obj: ProceduralObject, kind: str, n: int = 64) -> np.ndarray
 class _Observed:
     """One object in one pose: its cloud, encoded, and a descriptor function in object frame."""
 
-    def __init__(self, model: nn.Module, obj: ProceduralObject, rng: np.random.Generator, cfg: EvalConfig,
+    def __init__(self, model: nn.Module, obj: ProceduralObject, rng: np.random.Generator, cfg: HealthConfig,
                  cloud_fn: CloudFn, device: torch.device) -> None:
         self.obj, self.model, self.device = obj, model, device
         self.T_world_obj = make_T(random_rotation(rng), rng.uniform(-0.05, 0.05, 3) + [0, 0, 0.15])
@@ -108,7 +108,7 @@ def _dist_to_set(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 
 @torch.no_grad()
-def evaluate_model(model: nn.Module, cfg: EvalConfig = EvalConfig(), *, cloud_fn: CloudFn | None = None,
+def evaluate_model(model: nn.Module, cfg: HealthConfig = HealthConfig(), *, cloud_fn: CloudFn | None = None,
                    device: str | torch.device = "cpu", progress: bool = False) -> dict[str, float]:
     """All health metrics of ``model`` (see the module docstring); a flat dict of floats."""
     device = torch.device(device)
