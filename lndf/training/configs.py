@@ -1,7 +1,7 @@
 """Training configurations. ``cpu`` is what trains the shipped checkpoints on this project's 2-core
-machines in under an hour (figures in docs/model.md); ``paper`` is the reference's recipe (spec
-§1.1, §2.6: 128 channels, f_maps 32, batch 6, Adam 1e-4, 600k occupancy-only steps then
-contrastive fine-tuning) for a GPU."""
+machines in under an hour (figures in docs/model.md); ``paper`` is the L-NDF reference code's
+recipe (128 channels, f_maps 32, batch 6, Adam 1e-4, 600k occupancy-only steps then contrastive
+fine-tuning) for a GPU."""
 
 from __future__ import annotations
 
