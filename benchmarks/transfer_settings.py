@@ -42,11 +42,13 @@ SETTINGS = {
     "method_default": dict(),
     "band_2cm": dict(cache_band_m=0.02),
     "band_4cm": dict(cache_band_m=0.04),
+    "res_40": dict(cache_resolution=40),
+    "res_32": dict(cache_resolution=32),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults;
-``method_default`` and the ``band_*`` ones change the method's own settings
-(``optimizer_config_for``), the bands evaluating the cached field only within that distance of
-the cloud."""
+``method_default``, the ``band_*`` and the ``res_*`` ones change the method's own settings
+(``optimizer_config_for``): the bands evaluate the cached field only within that distance of
+the cloud, the ``res_*`` ones sample it on a coarser grid (vertices a side; the default 56)."""
 
 
 SettingName = Literal[tuple(SETTINGS)]  # type: ignore[valid-type]
@@ -68,6 +70,9 @@ class Args:
     """Trials per setting."""
     seed: int = 0
     """Evaluation seed."""
+    split: Literal["test", "val"] = "test"
+    """Objects from the class's test split, or "val" (train-split seeds training never sees: choose
+    settings on these, never on the test split)."""
     settings: tuple[SettingName, ...] = tuple(SETTINGS)
     """Optimiser settings to run (names in ``SETTINGS``)."""
     threads: int = 1
@@ -94,7 +99,7 @@ def main(args: Args) -> None:
         recs = []
         t0 = time.perf_counter()
         for i in range(args.trials):
-            spec = TrialSpec(args.task, args.method, args.pose, i, args.seed, test_class=args.test_class)
+            spec = TrialSpec(args.task, args.method, args.pose, i, args.seed, test_class=args.test_class, split=args.split)
             recs.append(run_trial(spec, tr))
         poses = [r[k] for r in recs for k in ("grasp", "place") if k in r and "seconds" in r[k]]
         row = {"setting": name, **SETTINGS[name], "task": args.task, "test_class": args.test_class, "pose": args.pose,
