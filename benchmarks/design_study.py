@@ -39,12 +39,12 @@ from lndf.training.trainer import train
 def candidates() -> dict[str, TrainConfig]:
     """Every candidate is the ``cpu`` recipe of its network with one change (E-L-NDF's recipe
     contrasts two camera views, the study's winner; ``elndf`` is it with a rotated copy)."""
-    lndf, elndf = get_config("cpu", "lndf"), get_config("cpu", "elndf")
+    lndf_cpu, elndf = get_config("cpu", "lndf"), get_config("cpu", "elndf")
     r = dataclasses.replace
     return {
-        "control": lndf,
-        "lndf_metric": r(lndf, lndf=r(lndf.lndf, extent="fixed", half_extent_m=0.12)),
-        "lndf_xview": r(lndf, **cross_view_overrides(lndf)),
+        "control": lndf_cpu,
+        "lndf_metric": r(lndf_cpu, lndf=r(lndf_cpu.lndf, extent="fixed", half_extent_m=0.12)),
+        "lndf_xview": r(lndf_cpu, **cross_view_overrides(lndf_cpu)),
         "elndf": r(elndf, **cross_view_overrides(elndf, False)),
         "elndf_xview": elndf,
         "elndf_xview_noisy": r(elndf, sensor_noise=SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.02)),

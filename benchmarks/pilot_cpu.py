@@ -38,16 +38,16 @@ def variants(minutes: float) -> dict:
                                checkpoint_every=100, val_batches=4, occupancy_steps=0, contrast_weight=0.1,
                                contrast_anchors=1, contrast_temperature=1.0,
                                lndf=dataclasses.replace(cpu.lndf, grid_resolution=24))
-    lndf = base.lndf
+    net = base.lndf
     r = dataclasses.replace
     return {
         "adaptive24": base,
-        "adaptive32": r(base, lndf=r(lndf, grid_resolution=32)),
-        "fixed15_24": r(base, lndf=r(lndf, extent="fixed", half_extent_m=0.15)),
+        "adaptive32": r(base, lndf=r(net, grid_resolution=32)),
+        "fixed15_24": r(base, lndf=r(net, extent="fixed", half_extent_m=0.15)),
         "occonly24": r(base, loss="occupancy"),
         "hard24": r(base, loss="hard"),
         "twostage24": r(base, occupancy_steps=150),
-        "wide24": r(base, lndf=r(lndf, c_dim=64, unet_f_maps=32)),
+        "wide24": r(base, lndf=r(net, c_dim=64, unet_f_maps=32)),
         "temp01_anchors64_24": r(base, contrast_temperature=0.1, contrast_anchors=64),
         "anchors64_24": r(base, contrast_anchors=64),
         "anchors64_w1_24": r(base, contrast_anchors=64, contrast_weight=1.0),

@@ -35,7 +35,7 @@ from lndf.sim.checks import describe_outcome, grasp_check, place_check, start_pe
 from lndf.sim.gripper import MAX_OPENING_M
 from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK, Scene, SceneConfig, SimObject
 from lndf.sim.trajectory import simulate_trajectory
-from lndf.tasks import CATEGORIES, TASK_NAMES, get_task
+from lndf.tasks import CATEGORIES, get_task
 from studio._scene_view import MujocoSceneView
 from studio._session import MAX_UPLOAD_BYTES, ObjectChoice, Session, SessionError
 from studio._upload_limit import refuse_oversize_uploads
@@ -101,8 +101,7 @@ class Studio:
     """A running studio: session, simulation scene, and (optionally) a viser server with GUI."""
 
     def __init__(self, config: StudioConfig, server: viser.ViserServer | None = None):
-        if config.task not in TASK_NAMES:
-            raise ParameterError(f"unknown task {config.task!r}; choose one of {', '.join(TASK_NAMES)}")
+        config.validate()
         self.config = config
         self.session = Session(config.session, config.task)
         self.task = get_task(self.session.state.task)

@@ -386,7 +386,6 @@ def open_backend(kind: str, address: str | None = None):
     BackendConfig(backend=kind, address=address).validate()  # type: ignore[arg-type]
     if kind == "local":
         return contextlib.nullcontext(None)
-
     return RayBackend(address)
 
 
