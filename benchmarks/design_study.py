@@ -31,8 +31,7 @@ import tyro
 
 from lndf.model import load_model
 from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
-from lndf.training.data import SensorNoise
-from lndf.training.metrics import HealthConfig, evaluate_model
+from lndf.training import HealthConfig, SensorNoise, evaluate_model
 from lndf.training.trainer import train
 
 

@@ -26,7 +26,7 @@ import tyro
 
 from lndf.model import load_model
 from lndf.training.configs import get_config
-from lndf.training.metrics import HealthConfig, evaluate_model
+from lndf.training import HealthConfig, evaluate_model
 from lndf.training.trainer import data_sampler, train
 
 

@@ -13,7 +13,7 @@ from typing import Literal, get_args
 from lndf.errors import ParameterError
 
 __all__ = ["CATEGORIES", "Category", "FIELD_METHODS", "FieldMethod", "METHODS", "MethodName", "POSE_KINDS", "PoseKind", "Task",
-           "TASKS", "TASK_NAMES", "TaskName", "get_task"]
+           "TASKS", "TASK_NAMES", "TaskName", "TRAIN_CATEGORIES", "get_task"]
 
 TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
 Category = Literal["mug", "bowl", "bottle", "bowl_handle", "bottle_handle"]
@@ -25,6 +25,8 @@ MethodName = Literal["lndf", "ndf", "geom", "elndf"]
 
 CATEGORIES: tuple[str, ...] = get_args(Category)
 POSE_KINDS: tuple[str, ...] = get_args(PoseKind)
+TRAIN_CATEGORIES: tuple[str, ...] = ("mug", "bowl", "bottle")
+"""The categories the descriptor networks train on (the handled ones are for transfer only)."""
 METHODS: tuple[str, ...] = get_args(MethodName)
 FieldMethod = Literal["lndf", "ndf", "elndf"]
 """The methods that read a descriptor field (a network checkpoint, whose model kind has the same

@@ -22,7 +22,7 @@ train() {  # train KIND [STEPS]
   [[ -f "$dir/checkpoints/last.pt" ]] && args+=(--resume)
   [[ -n "$steps" ]] && args+=(--steps "$steps")
   [[ -n "${MAX_MINUTES:-}" ]] && args+=(--max-minutes "$MAX_MINUTES")
-  nice -n 10 "$LNDF" train --config cpu --model "$kind" --out "$dir" \
+  nice -n 10 "$LNDF" train "cpu-$kind" --out "$dir" \
     --data-root "$OUT/data" --threads "${THREADS:-1}" "${args[@]}" >>"$OUT/default_$kind.log" 2>&1
 }
 

@@ -34,7 +34,7 @@ def _matches_snapshot(name: str, text: str) -> None:
 
 
 HELP = [(), ("studio",), ("eval",), ("eval", "column"), ("eval", "suite"), ("dataset", "generate"), ("train",),
-        ("transfer",), ("objects", "add-handle")]
+        ("train", "cpu-elndf"), ("model", "eval"), ("transfer",), ("objects", "add-handle")]
 
 
 @pytest.mark.parametrize("command", HELP, ids=lambda c: " ".join(c) or "lndf")
@@ -59,6 +59,12 @@ WRONG = [
     (("eval", "suite", "--out", "out", "--trials", "0"), "lndf: error: trials must be >= 1, got 0"),
     (("dataset", "generate", "--task", "mug_rack", "--count", "0", "--test-class", "mug", "--out", "gen"),
      "lndf: error: count must be >= 1, got 0"),
+    (("train", "--out", "out"), "Unrecognized or misplaced options"),  # no preset named
+    (("train", "cpu-lndf", "--out", "out", "--steps", "0"), "lndf: error: TrainConfig.steps must be >= 1, got 0"),
+    (("train", "cpu-lndf", "--out", "out", "--cross-view"),
+     "lndf: error: cross_view needs training and validation data with a second view: add --data.second-view"),
+    (("model", "eval", "--split", "val", "--objects-per-category", "0"),
+     "lndf: error: HealthConfig.objects_per_category must be >= 1, got 0"),
 ]
 
 

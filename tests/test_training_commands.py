@@ -22,5 +22,5 @@ def test_model_info_prints_the_checkpoint(tmp_path, capsys):
 def test_missing_checkpoint_and_nothing_to_resume_are_clear(tmp_path, capsys):
     assert main(["model", "info", "--checkpoint", str(tmp_path / "nope.pt")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    assert main(["train", "--out", str(tmp_path / "run"), "--resume"]) == 2
+    assert main(["train", "cpu-lndf", "--out", str(tmp_path / "run"), "--resume"]) == 2
     assert "nothing to resume" in capsys.readouterr().err

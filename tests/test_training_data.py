@@ -10,7 +10,8 @@ import torch
 
 from lndf.errors import ParameterError
 from lndf.objects.families import make_object
-from lndf.training.data import DataConfig, ShardSampler, generate_shards, load_shards, make_sample, surface_cloud
+from lndf.training.configs import DataConfig, SensorNoise
+from lndf.training.data import ShardSampler, generate_shards, load_shards, make_sample, surface_cloud
 
 CFG = DataConfig(objects_per_category=2, cloud_source="surface", cloud_points=300, queries_per_class=200,
                  shard_size=4)
@@ -116,7 +117,6 @@ def test_cross_view_batches_swap_only_the_second_cloud(shards):
 
 
 def test_sensor_noise_makes_holes_and_jitter_and_keeps_the_rest_of_the_batch(shards):
-    from lndf.training.data import SensorNoise
 
     noise = SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.03)
     clouds = shards.cloud[:2].astype(np.float64)

@@ -7,7 +7,8 @@ import torch
 
 from lndf.model import LNDFConfig, LNDFNet
 from lndf.objects.families import make_object
-from lndf.training.metrics import HealthConfig, evaluate_model, landmark_points
+from lndf.training.configs import HealthConfig
+from lndf.training.metrics import evaluate_model, landmark_points
 
 
 def test_landmarks_lie_on_their_features():

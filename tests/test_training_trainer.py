@@ -11,7 +11,7 @@ import torch
 
 from lndf.model import ELNDFConfig, LNDFConfig, NDFConfig, load_model, read_checkpoint
 from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
-from lndf.training.data import DataConfig
+from lndf.training.configs import DataConfig
 from lndf.training.trainer import RunError, train
 
 DATA = DataConfig(objects_per_category=3, cloud_source="surface", cloud_points=256, queries_per_class=256, shard_size=9)

@@ -18,7 +18,7 @@ from lndf.cli.dataset import DatasetCommand
 from lndf.cli.demos import DemosCommand
 from lndf.cli.evaluation import EvalCommand
 from lndf.cli.objects import ObjectsCommand
-from lndf.cli.training import ModelCommand, TrainCommand
+from lndf.cli.training import ModelCommand, TrainPreset
 from lndf.cli.transfer import Transfer
 from lndf.errors import LndfError
 from studio.config import StudioConfig
@@ -28,7 +28,7 @@ __all__ = ["Command", "main"]
 Command = Union[
     Annotated[StudioConfig, tyro.conf.subcommand("studio", description="The demo-authoring web studio (the main job).")],
     Annotated[ObjectsCommand, tyro.conf.subcommand("objects", description="Procedural objects and mesh tools.")],
-    Annotated[TrainCommand, tyro.conf.subcommand("train", description="Train an L-NDF, NDF or E-L-NDF network.")],
+    Annotated[TrainPreset, tyro.conf.subcommand("train", description="Train an L-NDF, NDF or E-L-NDF network.")],
     Annotated[ModelCommand, tyro.conf.subcommand("model", description="Inspect and evaluate trained networks.")],
     Annotated[DemosCommand, tyro.conf.subcommand("demos", description="Oracle demos verified in simulation.")],
     Annotated[Transfer, tyro.conf.subcommand("transfer", description="Transfer a task's demos to one mesh and test it.")],

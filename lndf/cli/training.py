@@ -2,51 +2,37 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Union
 
 import tyro
 
 from lndf.tasks import FieldMethod
+from lndf.training.configs import CONFIG_NAMES, MODELS, HealthConfig, TrainConfig, get_config
+
+PRESET_DESCRIPTIONS = {"cpu": "our CPU recipe (under an hour on 2 cores)", "paper": "the reference recipe (for a GPU)"}
+MODEL_DESCRIPTIONS = {"lndf": "L-NDF (the paper's network)", "ndf": "NDF (the baseline)",
+                      "elndf": "E-L-NDF (local, metric, SE(3)-invariant)"}
 
 
 @dataclass
 class TrainCommand:
     """Train a descriptor network (L-NDF, the NDF baseline or E-L-NDF); resumable, logs and plots
-    under --out."""
+    under --out. Every field of the preset's config is a flag, e.g. ``lndf train cpu-elndf --out
+    runs/e --steps 700 --elndf.channels 64``."""
 
+    config: Annotated[TrainConfig, tyro.conf.arg(name="")]
     out: Path
     """Run folder (checkpoints, train.csv, val.csv, loss.png)."""
-    config: Literal["cpu", "paper"] = "cpu"
-    """Named configuration: "cpu" (under an hour on 2 cores) or "paper" (the reference recipe)."""
-    model: FieldMethod = "lndf"
-    """Network to train: lndf (the paper's), ndf (baseline) or elndf (SE(3)-invariant, metric)."""
-    steps: int | None = None
-    """Override the config's total optimiser steps."""
-    loss: Literal["distance", "hard", "occupancy"] | None = None
-    """Override the loss: distance contrast (the method), hard contrast, or occupancy only."""
-    contrast_weight: float | None = None
-    """Override the contrastive term's weight (cpu: 1.0; the reference: 0.1)."""
-    contrast_anchors: int | None = None
-    """Override the anchors per sample in the contrastive term (cpu: 64; the reference: 1)."""
-    contrast_temperature: float | None = None
-    """Override the temperature of the cosine logits (1.0 = the reference, none)."""
-    cross_view: bool | None = None
-    """Contrast two camera views of each object instead of two rotated copies of one view (the
-    training data then stores a second view per sample)."""
-    max_minutes: float | None = None
-    """Stop after this much training time (resumes included); default: the config's."""
-    seed: int | None = None
-    """Override the seed."""
     device: str = "auto"
     """"auto" (CUDA if present), "cpu" or "cuda[:N]"."""
     resume: bool = False
-    """Continue the run in --out from its last checkpoint."""
+    """Continue the run in --out from its last checkpoint (only --steps / --max-minutes may differ)."""
     data_root: Path | None = None
     """Where training shards are generated and cached (default: <out>/../data)."""
     threads: int | None = None
-    """CPU threads for torch (default: torch's choice)."""
+    """CPU threads for torch (default: torch's choice; on a busy machine 1 is often faster)."""
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
@@ -54,20 +40,25 @@ class TrainCommand:
 
         import torch
 
-        from lndf.training.configs import cross_view_overrides, get_config
         from lndf.training.trainer import train
 
+        cfg = self.config.validate()
         if self.threads:
             torch.set_num_threads(self.threads)
-        names = ("steps", "loss", "seed", "max_minutes", "contrast_weight", "contrast_anchors", "contrast_temperature")
-        overrides = {k: getattr(self, k) for k in names if getattr(self, k) is not None}
-        if self.cross_view is not None:
-            overrides |= cross_view_overrides(get_config(self.config, self.model), self.cross_view)
-        cfg = get_config(self.config, self.model, **overrides)
         summary = train(cfg, self.out, resume=self.resume, device=self.device, data_root=self.data_root)
         print(f"trained {summary.steps_done} steps in {summary.elapsed_s / 60:.1f} min -> {summary.out_dir / 'model.pt'}")
         print(json.dumps({"steps": summary.steps_done, **summary.final_val}))
         return 0
+
+
+TrainPreset = tyro.extras.subcommand_type_from_defaults(
+    {f"{name}-{model}": TrainCommand(get_config(name, model), tyro.MISSING)
+     for name in CONFIG_NAMES for model in MODELS},
+    descriptions={f"{name}-{model}": f"{MODEL_DESCRIPTIONS[model]}, {PRESET_DESCRIPTIONS[name]}."
+                  for name in CONFIG_NAMES for model in MODELS},
+    prefix_names=False,
+)
+"""``lndf train PRESET``: a named config (``cpu`` or ``paper``) for one network, every field a flag."""
 
 
 @dataclass
@@ -79,13 +70,7 @@ class ModelEvalCommand:
     """Checkpoint to evaluate (default: the shipped default of --kind)."""
     kind: FieldMethod = "lndf"
     """Which shipped default to use when --checkpoint is not given."""
-    objects_per_category: int = 6
-    """Held-out objects per category."""
-    split: Literal["test", "val"] = "test"
-    """Objects from the test split, or "val" (seeds training never sees, to choose models on)."""
-    cloud_source: Literal["cameras", "surface"] = "cameras"
-    """Observed clouds: the four reference cameras, or complete surface samples."""
-    seed: int = 0
+    health: Annotated[HealthConfig, tyro.conf.arg(name="")] = field(default_factory=HealthConfig)
     device: str = "auto"
 
     def run(self) -> int:
@@ -93,13 +78,12 @@ class ModelEvalCommand:
         import json
 
         from lndf.model import load_model
-        from lndf.training.metrics import HealthConfig, evaluate_model, format_metrics
+        from lndf.training.metrics import evaluate_model, format_metrics
         from lndf.training.trainer import resolve_device
 
+        cfg = self.health.validate()
         device = resolve_device(self.device)
         model = load_model(self.checkpoint, kind=self.kind, device=device)
-        cfg = HealthConfig(objects_per_category=self.objects_per_category, cloud_source=self.cloud_source, seed=self.seed,
-                         split=self.split)
         metrics = evaluate_model(model, cfg, device=device, progress=True)
         print(format_metrics(metrics))
         print(json.dumps({k: round(v, 5) for k, v in metrics.items()}))

@@ -14,8 +14,9 @@ from lndf._lazy import lazy_exports
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "checkpoint": ("CHECKPOINT_FORMAT_VERSION", "MODEL_KINDS", "CheckpointError", "build_model", "default_checkpoint_path",
         "load_model", "read_checkpoint", "save_checkpoint",),
-    "elndf_net": ("ELNDFConfig", "ELNDFNet",),
+    "configs": ("ELNDFConfig", "LNDFConfig", "NDFConfig",),
+    "elndf_net": ("ELNDFNet",),
     "field": ("FieldOutput", "Latent",),
-    "lndf_net": ("LNDFConfig", "LNDFNet",),
-    "ndf_net": ("NDFConfig", "NDFNet",),
+    "lndf_net": ("LNDFNet",),
+    "ndf_net": ("NDFNet",),
 })

@@ -14,9 +14,10 @@ import torch
 from torch import nn
 
 from lndf.errors import LndfError
-from lndf.model.elndf_net import ELNDFConfig, ELNDFNet
-from lndf.model.lndf_net import LNDFConfig, LNDFNet
-from lndf.model.ndf_net import NDFConfig, NDFNet
+from lndf.model.configs import ELNDFConfig, LNDFConfig, NDFConfig
+from lndf.model.elndf_net import ELNDFNet
+from lndf.model.lndf_net import LNDFNet
+from lndf.model.ndf_net import NDFNet
 
 __all__ = [
     "CHECKPOINT_FORMAT",

@@ -30,7 +30,6 @@ choice); an occupancy head reads the last one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -39,50 +38,14 @@ from torch import nn
 from torch.nn import functional as F
 
 from lndf.errors import ParameterError
+from lndf.model.configs import ELNDFConfig
 from lndf.model.field import FieldOutput, Latent, check_cloud, check_queries
 from lndf.model.layers import ResnetBlockFC, VNLinear, VNLinearLeakyReLU, VNResnetBlockFC
 
-__all__ = ["ELNDFConfig", "ELNDFNet"]
+__all__ = ["ELNDFNet"]
 
 _QUERY_CHUNK = 16384
 """Queries decoded per chunk: bounds the decoder's activations in memory."""
-
-
-@dataclass(frozen=True)
-class ELNDFConfig:
-    """E-L-NDF architecture."""
-
-    channels: int = 32
-    """Vector channels (3-vectors) of each cloud point's local code."""
-    layers: int = 3
-    """Encoder layers: one edge layer, then ``layers - 1`` neighbourhood-pooling blocks."""
-    k_encoder: int = 16
-    """Neighbours of each cloud point in the encoder."""
-    k_decoder: int = 16
-    """Cloud points each query reads."""
-    radius_m: float = 0.01
-    """Length scale of the neighbourhood weights, metres; offsets are measured in this unit."""
-    hidden_dim: int = 32
-    """Width of the decoder; the descriptor has ``hidden_dim * (1 + decoder_blocks)`` entries,
-    and the transfer optimiser's cost grows with it."""
-    decoder_blocks: int = 3
-    """Residual blocks of the decoder MLP."""
-    negative_slope: float = 0.2
-    """Slope of the vector-neuron leaky ReLU."""
-
-    def validate(self) -> "ELNDFConfig":
-        for name in ("channels", "layers", "k_encoder", "k_decoder", "hidden_dim"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"ELNDFConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if self.decoder_blocks < 0:
-            raise ParameterError(f"ELNDFConfig.decoder_blocks must be >= 0, got {self.decoder_blocks}")
-        if not self.radius_m > 0:
-            raise ParameterError(f"ELNDFConfig.radius_m must be > 0 metres, got {self.radius_m}")
-        return self
-
-    @property
-    def descriptor_dim(self) -> int:
-        return self.hidden_dim * (1 + self.decoder_blocks)
 
 
 def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:

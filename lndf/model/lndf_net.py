@@ -16,61 +16,17 @@ Differences from the reference, on purpose:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from lndf.errors import ParameterError
+from lndf.model.configs import LNDFConfig
 from lndf.model.field import FieldOutput, Latent, check_cloud, check_queries
 from lndf.model.layers import ResnetBlockFC, local_max_pool, scatter_mean_to_grid, voxel_index
 from lndf.model.unet3d import UNet3D
 
-__all__ = ["LNDFConfig", "LNDFNet"]
-
-
-@dataclass(frozen=True)
-class LNDFConfig:
-    """L-NDF architecture. The defaults are the reference sizes with the adaptive grid."""
-
-    c_dim: int = 128
-    """Feature channels of the grid (the reference's latent_dim)."""
-    hidden_dim: int = 32
-    """Width of the PointNet and of the decoder; also the descriptor dimension."""
-    grid_resolution: int = 32
-    """Voxels per side of the feature grid."""
-    unet_f_maps: int = 32
-    """Channels of the UNet's first level (doubling per level)."""
-    unet_levels: int = 3
-    """UNet levels (the grid resolution must be divisible by 2**(levels-1))."""
-    n_blocks: int = 5
-    """Residual blocks in the PointNet and in the decoder."""
-    extent: Literal["adaptive", "fixed"] = "adaptive"
-    """Grid cube size: per cloud from its radius (adaptive) or ``half_extent_m`` (fixed)."""
-    half_extent_m: float = 0.055
-    """Half side of the grid cube in metres, for ``extent="fixed"``."""
-    extent_margin: float = 1.1
-    """Adaptive half side = margin x max distance of a cloud point from the cloud mean."""
-    min_half_extent_m: float = 0.02
-    """Lower bound of the adaptive half side (guards degenerate clouds)."""
-    coord_scale: float = 10.0
-    """Centred coordinates are multiplied by this before the point and query MLPs (m -> dm)."""
-
-    def validate(self) -> "LNDFConfig":
-        for name in ("c_dim", "hidden_dim", "grid_resolution", "unet_f_maps", "unet_levels", "n_blocks"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"LNDFConfig.{name} must be >= 1, got {getattr(self, name)}")
-        step = 2 ** (self.unet_levels - 1)
-        if self.grid_resolution % step:
-            raise ParameterError(f"grid_resolution {self.grid_resolution} must be divisible by "
-                                 f"2**(unet_levels-1) = {step}")
-        if self.extent not in ("adaptive", "fixed"):
-            raise ParameterError(f"extent must be 'adaptive' or 'fixed', got {self.extent!r}")
-        if self.half_extent_m <= 0 or self.extent_margin <= 0 or self.min_half_extent_m <= 0:
-            raise ParameterError("half_extent_m, extent_margin and min_half_extent_m must be positive")
-        return self
+__all__ = ["LNDFNet"]
 
 
 class _LocalPoolPointNet(nn.Module):

@@ -9,48 +9,16 @@ together. Translation is removed by centring on the cloud mean. The descriptor i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from lndf.errors import ParameterError
+from lndf.model.configs import NDFConfig
 from lndf.model.field import FieldOutput, Latent, check_cloud, check_queries
 from lndf.model.layers import ResnetBlockFC, VNLeakyReLU, VNLinear, VNLinearLeakyReLU, VNResnetBlockFC
 
-__all__ = ["NDFConfig", "NDFNet"]
-
-
-
-@dataclass(frozen=True)
-class NDFConfig:
-    """NDF architecture; the defaults are the reference sizes."""
-
-    latent_dim: int = 256
-    """Vector channels of the global latent z (each a 3-vector)."""
-    hidden_dim: int = 128
-    """Vector channels inside the encoder."""
-    decoder_hidden: int = 256
-    """Width of the decoder MLP."""
-    k_neighbours: int = 20
-    """Neighbours of the k-NN graph that builds the first-layer edge features."""
-    n_blocks: int = 5
-    """Residual blocks in the encoder and in the decoder."""
-    negative_slope: float = 0.2
-    """Slope of the vector-neuron leaky ReLU."""
-    coord_scale: float = 10.0
-    """Centred coordinates are multiplied by this (m -> dm)."""
-
-    def validate(self) -> "NDFConfig":
-        for name in ("latent_dim", "hidden_dim", "decoder_hidden", "k_neighbours", "n_blocks"):
-            if getattr(self, name) < 1:
-                raise ParameterError(f"NDFConfig.{name} must be >= 1, got {getattr(self, name)}")
-        return self
-
-    @property
-    def descriptor_dim(self) -> int:
-        return 2 * self.latent_dim + 1 + self.decoder_hidden * (1 + self.n_blocks)
+__all__ = ["NDFNet"]
 
 
 def knn_edge_features(points: torch.Tensor, k: int) -> torch.Tensor:

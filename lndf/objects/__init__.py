@@ -5,7 +5,7 @@ from lndf._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "decompose": ("CoacdParams", "collision_hulls", "decompose_many", "revolved_convex_parts",),
-    "families": ("CATEGORIES", "TRAIN_CATEGORIES", "ProceduralObject", "make_object",),
+    "families": ("CATEGORIES", "ProceduralObject", "make_object",),
     "handles": ("HandleGeometry", "HandleSpec", "attach_handle",),
     "formats": ("READ_FORMATS", "UpAxis", "Units", "WRITE_FORMATS", "mesh_files"),
     "io": ("ImportOptions", "ImportReport", "import_mesh", "read_mesh_file", "require_watertight", "save_mesh",),

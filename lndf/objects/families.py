@@ -28,7 +28,6 @@ from lndf.objects.handles import (
 from lndf.objects.profile import RevolvedProfile, mirrored, right_half, smooth_section
 from lndf.tasks import CATEGORIES
 
-TRAIN_CATEGORIES = ("mug", "bowl", "bottle")
 """The handle variants are test-only (as in the paper)."""
 _CATEGORY_CODE = {name: i for i, name in enumerate(CATEGORIES)}
 _MESH_SECTIONS = 72

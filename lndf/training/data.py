@@ -18,7 +18,6 @@ batches the uninterrupted run would have seen.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
@@ -34,12 +33,13 @@ from tqdm import tqdm
 
 from lndf.errors import GeometryError, LndfError, ParameterError
 from lndf.geometry import invert_T, make_T, random_rotation, transform_points
-from lndf.objects.families import TRAIN_CATEGORIES, ProceduralObject, make_object
+from lndf.objects.families import ProceduralObject, make_object
 from lndf.sim.cameras import object_cloud_standalone, reference_cameras
+from lndf.tasks import TRAIN_CATEGORIES
+from lndf.training.configs import TRAIN_SEED_RANGE, VAL_SEED_RANGE, DataConfig, SensorNoise
 
 __all__ = [
     "CloudFn",
-    "DataConfig",
     "DataError",
     "camera_cloud",
     "surface_cloud",
@@ -50,92 +50,18 @@ __all__ = [
     "ShardSet",
     "Batch",
     "ShardSampler",
-    "SensorNoise",
     "random_rotations",
 ]
 
 CloudFn = Callable[[trimesh.Trimesh, np.ndarray, int], np.ndarray]
 """``cloud_fn(mesh_obj, T_world_obj, seed) -> cloud_world (N, 3)``."""
 
-TRAIN_SEED_RANGE = (0, 900_000)
-"""Train-split seeds used for training; the rest of the train split, [900_000, 1_000_000), is
-kept for validation."""
-VAL_SEED_RANGE = (900_000, 1_000_000)
 _FOCUS_WORLD = np.array([0.0, 0.0, 0.1375])
 _MIN_CLOUD_POINTS = 200
 
 
 class DataError(LndfError):
     """Training data that is missing, inconsistent or cannot be generated."""
-
-
-@dataclass(frozen=True)
-class DataConfig:
-    """How training samples are generated."""
-
-    objects_per_category: int = 1000
-    """Distinct objects per category (mug, bowl, bottle)."""
-    views_per_object: int = 1
-    """Samples (pose, scale, cloud) per object."""
-    split: str = "train"
-    """Seed range: "train" ([0, 900000)) or "val" ([900000, 1000000)), both in the train split."""
-    first_seed: int = 0
-    """Offset of the first object seed inside the split's range."""
-    cloud_source: str = "cameras"
-    """"cameras" (the four reference cameras, 320x240) or "surface" (uniform surface samples, a
-    complete-cloud stand-in for fast tests)."""
-    cloud_points: int = 1500
-    """Cloud points stored per sample (training draws a subset)."""
-    queries_per_class: int = 1000
-    """Occupied and free query points stored per sample (each)."""
-    scale_range: tuple[float, float] = (0.8, 1.2)
-    """Uniform isotropic scale applied to the real-size object."""
-    upright_fraction: float = 0.5
-    """Fraction of samples seen upright (random yaw, small tilt) rather than in a uniform pose."""
-    max_tilt_deg: float = 15.0
-    """Tilt of the upright samples."""
-    position_jitter_m: float = 0.03
-    """Object centre offset from the camera focus, uniform per axis."""
-    near_surface_fraction: float = 0.8
-    """Share of candidate queries near the surface; the rest are uniform in the padded box."""
-    surface_sigmas_m: tuple[float, float] = (0.003, 0.015)
-    """Gaussian offsets of the near-surface candidates (half each)."""
-    box_padding: float = 0.15
-    """Uniform candidates fill the bounding box grown by this fraction of its size per side."""
-    shard_size: int = 250
-    """Samples per shard file."""
-    seed: int = 0
-    """Seed of poses, scales, subsets and queries."""
-    second_view: bool = False
-    """Also store a second camera cloud of the same object seen in another random pose, moved
-    back into the first pose's frame (``cloud2``): the cross-view contrastive term's positives."""
-
-    @property
-    def num_samples(self) -> int:
-        return self.objects_per_category * len(TRAIN_CATEGORIES) * self.views_per_object
-
-    def fingerprint(self) -> str:
-        """Short hash naming the shard folder, so different configs never share files."""
-        fields = asdict(self)
-        if not self.second_view:  # folders written before the field existed keep their names
-            del fields["second_view"]
-        text = json.dumps(fields, sort_keys=True)
-        return hashlib.sha1(text.encode()).hexdigest()[:10]
-
-    def validate(self) -> "DataConfig":
-        if self.objects_per_category < 1 or self.views_per_object < 1 or self.shard_size < 1:
-            raise ParameterError("objects_per_category, views_per_object and shard_size must be >= 1")
-        if self.split not in ("train", "val"):
-            raise ParameterError(f"DataConfig.split must be 'train' or 'val', got {self.split!r}")
-        lo, hi = TRAIN_SEED_RANGE if self.split == "train" else VAL_SEED_RANGE
-        if self.first_seed < 0 or lo + self.first_seed + self.objects_per_category > hi:
-            raise ParameterError(f"{self.objects_per_category} objects from offset {self.first_seed} "
-                                 f"do not fit the {self.split} seed range [{lo}, {hi})")
-        if self.cloud_source not in ("cameras", "surface"):
-            raise ParameterError(f"cloud_source must be 'cameras' or 'surface', got {self.cloud_source!r}")
-        if not 0 < self.scale_range[0] <= self.scale_range[1]:
-            raise ParameterError(f"scale_range must be 0 < low <= high, got {self.scale_range}")
-        return self
 
 
 def camera_cloud(mesh: trimesh.Trimesh, T_world_obj: np.ndarray, seed: int) -> np.ndarray:
@@ -292,49 +218,6 @@ def generate_shards(cfg: DataConfig, root: str | os.PathLike, *, cloud_fn: Cloud
         _write_npz(out / f"shard_{s:05d}.npz", arrays)
     bar.close()
     return out
-
-
-@dataclass(frozen=True)
-class SensorNoise:
-    """Scan-like corruption of the observed clouds, drawn afresh for every batch (procedural
-    objects seen by perfect ray casting are cleaner than any depth camera). Off by default."""
-
-    sigma_m: float = 0.0
-    """Gaussian noise on every point, metres (depth cameras: ~1-3 mm at a metre)."""
-    holes: int = 0
-    """Regions removed from each cloud, as dark, shiny or grazing patches return nothing; the
-    removed points are replaced by copies of kept ones, so a cloud keeps its size."""
-    hole_radius_m: float = 0.02
-    """Radius of a removed region."""
-
-    @property
-    def active(self) -> bool:
-        return self.sigma_m > 0 or self.holes > 0
-
-    def validate(self) -> "SensorNoise":
-        if self.sigma_m < 0 or self.holes < 0 or self.hole_radius_m <= 0:
-            raise ParameterError("sensor noise needs sigma_m >= 0, holes >= 0 and hole_radius_m > 0")
-        return self
-
-    def apply(self, clouds: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """``clouds`` (B, P, 3), metres -> corrupted copies. A hole that would leave fewer than a
-        quarter of a cloud's points is skipped."""
-        out = np.array(clouds, dtype=np.float64)
-        B, P, _ = out.shape
-        for b in range(B):
-            keep = np.ones(P, dtype=bool)
-            for _ in range(self.holes):
-                centre = out[b, rng.integers(P)]
-                trial = keep & (np.linalg.norm(out[b] - centre, axis=1) > self.hole_radius_m)
-                if trial.sum() >= P // 4:
-                    keep = trial
-            if not keep.all():
-                index = np.arange(P)
-                index[~keep] = rng.choice(np.flatnonzero(keep), int((~keep).sum()))
-                out[b] = out[b, index]
-        if self.sigma_m > 0:
-            out += rng.normal(size=out.shape) * self.sigma_m
-        return out
 
 
 @dataclass

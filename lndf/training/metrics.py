@@ -18,46 +18,22 @@ split for model selection), computed before any simulation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 import trimesh
 from torch import nn
 from tqdm import tqdm
 
-from lndf.errors import ParameterError
 from lndf.geometry import make_T, random_rotation, transform_points
 from lndf.objects.families import ProceduralObject, make_object
-from lndf.training.data import VAL_SEED_RANGE, CloudFn, camera_cloud, surface_cloud
+from lndf.training.configs import TEST_SEED_START, VAL_SEED_RANGE, HealthConfig
+from lndf.training.data import CloudFn, camera_cloud, surface_cloud
 
 __all__ = ["HealthConfig", "landmark_points", "evaluate_model", "format_metrics"]
 
-TEST_SEED_START = 1_000_000
 INSTANCE_PAIRS = (("mug", "mug", ("rim", "handle")), ("bowl", "bowl", ("rim",)), ("bottle", "bottle", ("neck",)))
 CROSS_PAIRS = (("mug", "bowl_handle", ("rim", "handle")), ("bowl", "mug", ("rim",)),
                ("bottle", "bottle_handle", ("neck",)), ("mug", "bottle_handle", ("handle",)))
-
-
-@dataclass(frozen=True)
-class HealthConfig:
-    """What ``lndf model eval`` measures on."""
-
-    objects_per_category: int = 6
-    """Objects per category (seeds from the split's first seed + first_seed)."""
-    first_seed: int = 0
-    split: str = "test"
-    """"test" (seeds from 1000000) or "val" (train-split seeds from 900000 that training never
-    sees: for choosing between models without touching the test split)."""
-    cloud_source: str = "cameras"
-    """"cameras" (the four reference cameras) or "surface" (complete surface samples)."""
-    cloud_points: int = 1000
-    iou_points: int = 20000
-    se3_points: int = 2000
-    se3_transforms: int = 2
-    corr_points: int = 300
-    candidate_points: int = 4000
-    seed: int = 0
 
 
 def landmark_points(obj: ProceduralObject, kind: str, n: int = 64) -> np.ndarray:
@@ -111,12 +87,11 @@ def _dist_to_set(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
 def evaluate_model(model: nn.Module, cfg: HealthConfig = HealthConfig(), *, cloud_fn: CloudFn | None = None,
                    device: str | torch.device = "cpu", progress: bool = False) -> dict[str, float]:
     """All health metrics of ``model`` (see the module docstring); a flat dict of floats."""
+    cfg = cfg.validate()
     device = torch.device(device)
     model = model.to(device).eval()
     cloud_fn = cloud_fn or (camera_cloud if cfg.cloud_source == "cameras" else surface_cloud)
     rng = np.random.default_rng(cfg.seed)
-    if cfg.split not in ("test", "val"):
-        raise ParameterError(f"unknown split {cfg.split!r}; choose test or val")
     start = TEST_SEED_START if cfg.split == "test" else VAL_SEED_RANGE[0]
     seeds = [start + cfg.first_seed + i for i in range(cfg.objects_per_category)]
     ious, cosines, same = [], [], []
