@@ -96,7 +96,7 @@ class _Landings:
 
 def _run(label: str, cfgs: list, workers: int, ray_cpus: int | None) -> dict:
     from lndf.evaluation._ray_backend import RayBackend
-    from lndf.evaluation.runner import evaluate_many
+    from lndf.evaluation import evaluate_many
 
     t_init = 0.0
     backend = None
@@ -121,7 +121,7 @@ def _run(label: str, cfgs: list, workers: int, ray_cpus: int | None) -> dict:
 
 
 def _records(cfgs: list) -> dict:
-    from lndf.evaluation.runner import read_records
+    from lndf.evaluation import read_records
 
     def strip(r):
         return {k: strip(v) for k, v in r.items() if k != "seconds"} if isinstance(r, dict) else r
@@ -140,8 +140,8 @@ _RECORD: dict = {}
 def dispatch_ms(n: int, workers: int, ray_cpus: int | None, record: dict) -> float:
     """Milliseconds a trial of the backend itself: ``n`` no-op trials, end to end, per trial per
     worker (the record written, the progress kept, as in a real run; the transferer a no-op)."""
-    import lndf.evaluation.runner as runner
-    from lndf.evaluation.config import EvalConfig
+    import lndf.evaluation._runner as runner
+    from lndf.evaluation import EvalConfig
 
     _RECORD.clear()
     _RECORD.update(record)
@@ -153,7 +153,7 @@ def dispatch_ms(n: int, workers: int, ray_cpus: int | None, record: dict) -> flo
         cfgs = [EvalConfig(task="mug_rack", method="geom", pose="upright", trials=n, out=out / name, test_class="mug")
                 for name in ("warm", "timed")]
         from lndf.evaluation._ray_backend import RayBackend
-        from lndf.evaluation.runner import evaluate_many
+        from lndf.evaluation import evaluate_many
 
         backend = RayBackend(num_cpus=ray_cpus).__enter__() if ray_cpus is not None else None
         try:
@@ -182,8 +182,8 @@ def committed_trial_costs(records: Path) -> dict[str, float]:
 def main(args: Args) -> int:
     os.environ.setdefault("RAY_worker_niceness", "0")  # read by the raylet each local Ray starts
 
-    from lndf.evaluation.config import EvalConfig
-    from lndf.evaluation.paper import COLUMNS
+    from lndf.evaluation import EvalConfig
+    from lndf.evaluation import COLUMNS
 
     root = Path(tempfile.mkdtemp(prefix="bench_ray_"))
     costs = committed_trial_costs(REPO / "docs" / "table1" / "records")

@@ -32,8 +32,8 @@ _SETTINGS = {"pinned": None, "unpinned": "0", "compatible": "compatible"}
 _WORKER = r"""
 import json, sys, time
 from lndf import _cpu
-from lndf.transfer.factory import WORKER_TORCH_THREADS, make_transferer
-from lndf.evaluation.trial import TrialSpec, run_trial
+from lndf.transfer import WORKER_TORCH_THREADS, make_transferer
+from lndf.evaluation import TrialSpec, run_trial
 
 task, method, pose, test_class, seed = sys.argv[1:6]
 transferer = make_transferer(task, method, seed=int(seed))

@@ -41,7 +41,7 @@ class Args:
 
 
 def make_demos(distinct: int, episodes: int):
-    from lndf.demos.generate import TRAIN_SEED_LIMIT, oracle_demo
+    from lndf.demos._generate import TRAIN_SEED_LIMIT, oracle_demo
     from lndf.tasks import TASK_NAMES
 
     base = []
@@ -69,7 +69,7 @@ def timed(fn, repeats: int) -> list[float]:
 def main(args: Args) -> None:
 
     from lndf.dataset import _lerobot, export_demos, load_demos
-    from lndf.dataset.render import rgb_available
+    from lndf.dataset._render import rgb_available
 
     t0 = time.perf_counter()
     demos = make_demos(args.distinct, args.episodes)

@@ -30,9 +30,9 @@ import torch
 import tyro
 
 from lndf.model import load_model
-from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
+from lndf.training import TrainConfig, cross_view_overrides, get_config
 from lndf.training import HealthConfig, SensorNoise, evaluate_model
-from lndf.training.trainer import train
+from lndf.training import train
 
 
 def candidates() -> dict[str, TrainConfig]:
@@ -93,7 +93,7 @@ WITHIN_CLASS = {("mug_rack", "mug"), ("bowl_shelf", "bowl"), ("bottle_shelf", "b
 
 
 def _suite_records(folder: Path) -> dict[tuple[str, str, str], dict[int, dict]]:
-    from lndf.evaluation.runner import read_records
+    from lndf.evaluation import read_records
 
     return {(log.parts[-4], *log.parent.name.split("__")): read_records(log)
             for log in sorted(folder.glob("*/*/*__*/trials.jsonl"))}

@@ -22,7 +22,7 @@ from typing import Literal
 import numpy as np
 import tyro
 
-from lndf.tasks import Category, PoseKind, TaskName
+from lndf.tasks import Category, FieldMethod, PoseKind, TaskName
 
 
 @dataclass
@@ -46,20 +46,24 @@ class Args:
     energies that can change the answer)."""
     records: Path | None = None
     """The column's trials.jsonl, for success labels."""
+    method: FieldMethod = "lndf"
+    """The descriptor method whose transfers are scored (its default optimiser settings)."""
+    checkpoint: Path | None = None
+    """Network checkpoint (default: the method's shipped one)."""
+    split: Literal["test", "val"] = "test"
+    """Test objects from the test split or the validation seeds (as ``lndf eval column --split``)."""
 
 
 def main(args: Args) -> None:
 
     import torch
 
-    from lndf.demos.oracle import grasp_candidates, placement_candidates
-    from lndf.transfer.factory import load_task_demos
-    from lndf.evaluation.trial import TrialSpec, sample_world
+    from lndf.demos import grasp_candidates, placement_candidates
+    from lndf.evaluation import TrialSpec, sample_world
     from lndf.geometry import invert_T
-    from lndf.model import load_model
     from lndf.tasks import get_task
-    from lndf.transfer.optimizer import query_pose_energies
-    from lndf.transfer.transfer import Transferer, optimizer_config_for
+    from lndf.transfer import query_pose_energies
+    from lndf.transfer import make_transferer, optimizer_config_for
 
     torch.set_num_threads(args.threads)
     task = get_task(args.task)
@@ -68,13 +72,15 @@ def main(args: Args) -> None:
     records = {}
     if args.records:
         records = {r["trial"]: r for r in map(json.loads, args.records.read_text().splitlines())}
-    transferer = Transferer(args.task, load_task_demos(args.task), "lndf", load_model())
+    # As an eval worker builds it (clearance off: the method's own answer is scored).
+    transferer = make_transferer(args.task, args.method, checkpoint=args.checkpoint)
     qs = transferer.sets[args.step]
     flip = np.diag([-1.0, -1.0, 1.0, 1.0])
     rows = []
     print(f"{'trial':>5s} {'success':>7s} {'E record':>8s} {'E found':>8s} {'E oracle':>8s} {'verdict':>10s}")
     for i in range(args.trials):
-        world = sample_world(TrialSpec(args.task, "lndf", args.pose, i, args.seed, test_class=args.test_class))
+        world = sample_world(TrialSpec(args.task, args.method, args.pose, i, args.seed, test_class=args.test_class,
+                                       split=args.split))
         try:
             T_obj = world.pose.T_world_obj
             if args.step == "grasp":
@@ -91,7 +97,7 @@ def main(args: Args) -> None:
             if not cands:
                 print(f"{i:5d} skipped: the oracle has no valid {args.step} for this object")
                 continue
-            cfg = optimizer_config_for("lndf", args.task, args.step, seed=seed, **transferer.overrides)
+            cfg = optimizer_config_for(args.method, args.task, args.step, seed=seed, **transferer.overrides)
             e = query_pose_energies(transferer.model, world.cloud_world, qs.points, transferer.targets[args.step],
                                     np.stack([pred.T_world_query, *cands]), cfg)
         finally:

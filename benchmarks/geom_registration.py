@@ -5,7 +5,7 @@ baselines" (Geom on mugs).
     .venv/bin/python benchmarks/geom_registration.py --task mug_rack --test-class mug --trials 10
 
 For each trial the test cloud is registered to every demo cloud (FPFH + RANSAC + point-to-plane
-ICP, exactly as ``lndf.transfer.geom``) and each registration's rotation is compared with the
+ICP, exactly as ``lndf.transfer._geom``) and each registration's rotation is compared with the
 true one (procedural objects share a canonical frame, handle toward +x). Prints, per trial, the
 demo Geom picks by ICP fitness, its rotation error, and how many of the demos' registrations
 were right; then the fraction of trials where the pick was right against the fraction where any
@@ -43,10 +43,10 @@ class Args:
 
 def main(args: Args) -> None:
 
-    from lndf.transfer.factory import load_task_demos
-    from lndf.evaluation.trial import TrialSpec, sample_world
+    from lndf.transfer import load_task_demos
+    from lndf.evaluation import TrialSpec, sample_world
     from lndf.geometry import rotation_angle_deg
-    from lndf.transfer.geom import GeomConfig, prepare, register_to_demos
+    from lndf.transfer import GeomConfig, prepare, register_to_demos
 
     symmetric = args.test_class in ("bowl", "bottle")
     demos = load_task_demos(args.task)

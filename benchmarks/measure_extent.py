@@ -18,10 +18,10 @@ import trimesh
 import tyro
 
 from lndf.geometry import make_T, random_rotation, transform_points
-from lndf.objects.families import make_object
+from lndf.objects import make_object
 from lndf.tasks import TRAIN_CATEGORIES
-from lndf.training.data import camera_cloud
-from lndf.training.metrics import landmark_points
+from lndf.training import camera_cloud
+from lndf.training import landmark_points
 
 
 @dataclass

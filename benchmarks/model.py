@@ -23,9 +23,9 @@ import torch
 import tyro
 
 from lndf.model import build_model
-from lndf.training.configs import get_config
-from lndf.training.data import Batch
-from lndf.training.trainer import training_step
+from lndf.training import get_config
+from lndf.training import Batch
+from lndf.training import training_step
 
 
 @dataclass

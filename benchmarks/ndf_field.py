@@ -52,11 +52,11 @@ class Args:
 def main(args: Args) -> None:
     import torch
 
-    from lndf.transfer.factory import load_task_demos
-    from lndf.evaluation.trial import TrialSpec, sample_world
+    from lndf.transfer import load_task_demos
+    from lndf.evaluation import TrialSpec, sample_world
     from lndf.model import load_model
-    from lndf.transfer.optimizer import _energies
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer._optimizer import _energies
+    from lndf.transfer import Transferer
 
     torch.set_num_threads(args.threads)
     demos = load_task_demos(args.task)

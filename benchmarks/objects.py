@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-from lndf.objects.decompose import CoacdParams, decompose, revolved_convex_parts
-from lndf.objects.families import CATEGORIES, make_object
-from lndf.objects.handles import attach_handle
+from lndf.objects._decompose import CoacdParams, decompose, revolved_convex_parts
+from lndf.objects import CATEGORIES, make_object
+from lndf.objects import attach_handle
 
 
 @dataclass

@@ -25,9 +25,9 @@ import torch
 import tyro
 
 from lndf.model import load_model
-from lndf.training.configs import get_config
+from lndf.training import get_config
 from lndf.training import HealthConfig, evaluate_model
-from lndf.training.trainer import data_sampler, train
+from lndf.training._trainer import data_sampler, train
 
 
 def variants(minutes: float) -> dict:

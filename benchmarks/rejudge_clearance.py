@@ -33,14 +33,14 @@ import tyro
 from tqdm import tqdm
 
 from lndf.errors import LndfError
-from lndf.evaluation import runner
-from lndf.evaluation.config import EvalConfig
-from lndf.evaluation.trial import TrialSpec, run_trial
+from lndf.evaluation import _runner as runner
+from lndf.evaluation import EvalConfig
+from lndf.evaluation import TrialSpec, run_trial
 from lndf.geometry import invert_T
 from lndf.tasks import get_task
-from lndf.transfer.clearance import ClearanceConfig
-from lndf.transfer.query_points import place_query_set
-from lndf.transfer.transfer import Prediction, apply_clearance
+from lndf.transfer import ClearanceConfig
+from lndf.transfer import place_query_set
+from lndf.transfer import Prediction, apply_clearance
 
 
 @dataclass

@@ -39,13 +39,13 @@ def _median_time(fn, repeats: int) -> float:
 
 def main(args: Args) -> None:
 
-    from lndf.demos.generate import oracle_grasp, oracle_placement
-    from lndf.objects.families import make_object
-    from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, gl_available, object_cloud_standalone, reference_cameras
-    from lndf.sim.checks import grasp_check, place_check
-    from lndf.sim.poses import sample_object_pose
-    from lndf.sim.scene import Scene, SceneConfig, SimObject
-    from lndf.sim.trajectory import simulate_trajectory
+    from lndf.demos import oracle_grasp, oracle_placement
+    from lndf.objects import make_object
+    from lndf.sim import DEFAULT_FOCUS_WORLD, gl_available, object_cloud_standalone, reference_cameras
+    from lndf.sim import grasp_check, place_check
+    from lndf.sim import sample_object_pose
+    from lndf.sim import Scene, SceneConfig, SimObject
+    from lndf.sim import simulate_trajectory
     from lndf.tasks import TASKS
 
     rows: dict[str, list[float]] = {k: [] for k in ("build", "grasp", "place", "trajectory")}

@@ -80,7 +80,7 @@ def find_valid_poses(task: str, count: int) -> list[tuple[np.ndarray, np.ndarray
     ``FIRST_OBJECT_SEED``, found as a user would with the gizmos (the oracle's landmark poses stand
     in for the user's hand): each candidate grasp is tested, then up to four oracle placements,
     and the first pair that records is kept; the next demo uses another grasp."""
-    from lndf.demos.oracle import grasp_candidates, placement_candidates
+    from lndf.demos import grasp_candidates, placement_candidates
 
     scratch = Studio(StudioConfig(session=Path(tempfile.mkdtemp()), task=task))
     try:

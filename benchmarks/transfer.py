@@ -7,7 +7,7 @@ What each speed-up bought:
 
 - network field, weights trainable (every backward also computes weight gradients) vs frozen;
 - cached descriptor grid read by torch's ``grid_sample`` (its CPU backward scatters into the
-  whole volume) vs ``lndf.transfer.grid_field`` (8-corner gather, analytic position gradient).
+  whole volume) vs ``lndf.transfer._grid_field`` (8-corner gather, analytic position gradient).
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import tyro
 from torch.nn import functional as F
 
 from lndf.model import load_model
-from lndf.objects.families import make_object
-from lndf.transfer.grid_field import GridField
+from lndf.objects import make_object
+from lndf.transfer import GridField
 
 
 @dataclass

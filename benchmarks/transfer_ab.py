@@ -32,11 +32,11 @@ import lndf  # first: it pins the CPU code path before numpy and torch load
 import numpy as np
 import torch
 import lndf.model as model
-import lndf.transfer.transfer as transfer
+import lndf.transfer._transfer as transfer
 try:
-    from lndf.transfer.factory import load_task_demos
+    from lndf.transfer import load_task_demos
 except ImportError:  # a checkout from before the demo loading moved to lndf.transfer
-    from lndf.evaluation.runner import load_task_demos
+    from lndf.transfer import load_task_demos
 
 torch.set_num_threads(int(sys.argv[1]))
 print("@@ " + json.dumps(str(Path(lndf.__file__).resolve().parent)), flush=True)

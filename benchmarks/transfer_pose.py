@@ -42,9 +42,9 @@ class Args:
 def main(args: Args) -> None:
     import torch
 
-    from lndf.transfer.factory import load_task_demos
+    from lndf.transfer import load_task_demos
     from lndf.model import load_model
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer import Transferer
 
     torch.set_num_threads(args.threads)
     demos = load_task_demos(args.task)

@@ -83,10 +83,10 @@ class Args:
 
 def main(args: Args) -> None:
 
-    from lndf.transfer.factory import load_task_demos
-    from lndf.evaluation.trial import TrialSpec, run_trial
+    from lndf.transfer import load_task_demos
+    from lndf.evaluation import TrialSpec, run_trial
     from lndf.model import load_model
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer import Transferer
     import torch
 
     torch.set_num_threads(args.threads)

@@ -1,7 +1,7 @@
 """Lazy public names for package ``__init__`` files (PEP 562).
 
 A package lists which submodule defines each public name; the submodule is imported on first
-access. So ``import lndf.evaluation.config`` (what the CLI parses) does not load torch, MuJoCo
+access. So ``import lndf.evaluation._config`` (what the CLI parses) does not load torch, MuJoCo
 and trimesh through the package's ``__init__``, and ``lndf --help`` stays fast.
 """
 

@@ -22,7 +22,7 @@ import torch
 import tyro
 
 from lndf.model import default_checkpoint_path, read_checkpoint, save_checkpoint
-from lndf.model.checkpoint import build_model
+from lndf.model import build_model
 from lndf.training import HealthConfig, evaluate_model
 
 MAX_BYTES = 20 * 1024 * 1024

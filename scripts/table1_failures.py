@@ -19,10 +19,9 @@ from pathlib import Path
 
 import tyro
 
-from lndf.evaluation.paper import COLUMNS, METHOD_LABELS, paper_value
-from lndf.evaluation.runner import read_records
-from lndf.sim.poses import POSE_KINDS as POSES
-from lndf.transfer.transfer import METHODS
+from lndf.evaluation import COLUMNS, METHOD_LABELS, paper_value, read_records
+from lndf.tasks import METHODS
+from lndf.tasks import POSE_KINDS as POSES
 
 
 def _columns(root: Path, pose: str, method: str):

@@ -30,10 +30,10 @@ from pathlib import Path
 from typing import Any
 
 from lndf.dataset import append_demos, dataset_info, export_demos, load_demos
-from lndf.dataset.export import episode_uid
+from lndf.dataset import episode_uid
 from lndf.errors import LndfError
-from lndf.objects.formats import READ_FORMATS
-from lndf.objects.io import read_mesh_file
+from lndf.objects import READ_FORMATS
+from lndf.objects import read_mesh_file
 from lndf.tasks import get_task
 
 FORMAT = "lndf-studio-session"
@@ -98,7 +98,7 @@ class DemoEntry:
     episode_index: int
     """Episode of the session's demo dataset (``demos/``, a LeRobot dataset)."""
     uid: int
-    """Content hash of the demo (``lndf.dataset.export.episode_uid``): the same demo, the same uid."""
+    """Content hash of the demo (``lndf.dataset.episode_uid``): the same demo, the same uid."""
     created: float
     object_id: str
     grasp_success: bool

@@ -25,16 +25,16 @@ import viser
 from scipy.spatial.transform import Rotation
 
 from lndf.dataset import export_demos, push_dataset
-from lndf.demos.record import build_demo
+from lndf.demos import build_demo
 from lndf.errors import LndfError, ParameterError
 from lndf.geometry import check_rigid, invert_T, make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
-from lndf.objects.handles import HandleSpec
-from lndf.objects.ref import ObjectRef
-from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-from lndf.sim.checks import describe_outcome, grasp_check, place_check, start_penetration
-from lndf.sim.gripper import MAX_OPENING_M
-from lndf.sim.scene import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK, Scene, SceneConfig, SimObject
-from lndf.sim.trajectory import simulate_trajectory
+from lndf.objects import HandleSpec
+from lndf.objects import ObjectRef
+from lndf.sim import DEFAULT_FOCUS_WORLD, reference_cameras
+from lndf.sim import describe_outcome, grasp_check, place_check, start_penetration
+from lndf.sim import MAX_OPENING_M
+from lndf.sim import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK, Scene, SceneConfig, SimObject
+from lndf.sim import simulate_trajectory
 from lndf.tasks import CATEGORIES, get_task
 from studio._scene_view import MujocoSceneView
 from studio._session import MAX_UPLOAD_BYTES, ObjectChoice, Session, SessionError
@@ -586,8 +586,8 @@ class Studio:
         if self._transfer_cache is None or self._transfer_cache[0] != key:
             # lazy: the transfer stack (torch, open3d: 3-5 s) loads in the warm-up thread, not
             # before the studio serves its page
-            from lndf.transfer.factory import load_task_demos
-            from lndf.transfer.transfer import Transferer
+            from lndf.transfer import load_task_demos
+            from lndf.transfer import Transferer
 
             demos = self.session.load_demos() if uids else load_task_demos(self.task.name)
             n = f"{len(demos)} demo{'s' * (len(demos) != 1)}"
@@ -981,7 +981,7 @@ def _warm_up() -> None:
         # lazy: this is the warm-up, in its own thread
         from lerobot.datasets import dataset_writer, lerobot_dataset  # noqa: F401
 
-        import lndf.transfer.factory  # noqa: F401
+        from lndf.transfer import make_transferer  # noqa: F401
     except Exception:  # noqa: BLE001 - the action itself will report it
         log.debug("warm-up import failed", exc_info=True)
 

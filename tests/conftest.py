@@ -19,7 +19,7 @@ def _isolated_cache(tmp_path_factory):
 def bottle_demos(tmp_path_factory):
     """Three bottle_shelf oracle demos as a LeRobot dataset, for the tests that transfer."""
     from lndf.dataset import export_demos
-    from lndf.demos.generate import generate_oracle_demos
+    from lndf.demos._generate import generate_oracle_demos
 
     folder = tmp_path_factory.mktemp("bottle_demos") / "dataset"
     export_demos(generate_oracle_demos("bottle_shelf", 3, 0, progress=False), folder, repo_id="local/bottles",
@@ -33,10 +33,10 @@ def cheap_geom(monkeypatch):
     evaluation's ``make_transferer`` (clearance as the evaluation config asks)."""
     from pathlib import Path
 
-    import lndf.evaluation.runner as runner
-    from lndf.transfer.clearance import ClearanceConfig
-    from lndf.transfer.geom import GeomConfig
-    from lndf.transfer.transfer import Transferer
+    import lndf.evaluation._runner as runner
+    from lndf.transfer._clearance import ClearanceConfig
+    from lndf.transfer._geom import GeomConfig
+    from lndf.transfer._transfer import Transferer
 
     def cheap(task, method, demos, checkpoint, seed, clearance=False):
         return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
@@ -49,7 +49,7 @@ def cheap_geom(monkeypatch):
 @pytest.fixture()
 def quick_studio_geom(monkeypatch):
     """The studio's Geom transfers with fewer RANSAC iterations, so a suggestion takes seconds."""
-    import lndf.transfer.transfer as transfer_module
-    from lndf.transfer.geom import GeomConfig
+    import lndf.transfer._transfer as transfer_module
+    from lndf.transfer._geom import GeomConfig
 
     monkeypatch.setattr(transfer_module, "GeomConfig", lambda seed=0: GeomConfig(ransac_max_iterations=20_000, seed=seed))

@@ -6,14 +6,14 @@ import functools
 
 import numpy as np
 
-from lndf.demos.record import Demo
+from lndf.demos._record import Demo
 
 TASKS = ("mug_rack", "handle_grasp", "bottle_shelf")
 
 
 @functools.lru_cache(maxsize=1)
 def oracle_demos() -> tuple[Demo, ...]:
-    from lndf.demos.generate import TRAIN_SEED_LIMIT, oracle_demo
+    from lndf.demos._generate import TRAIN_SEED_LIMIT, oracle_demo
 
     demos = []
     for i, task in enumerate(TASKS):

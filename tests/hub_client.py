@@ -37,7 +37,7 @@ def main(argv: list[str]) -> int:
     """``lndf.cli.main`` for the dataset group only (the full CLI imports torch for other groups)."""
     import tyro
 
-    from lndf.cli.dataset import DatasetCommand
+    from lndf.cli._dataset import DatasetCommand
     from lndf.errors import LndfError
 
     cmd = tyro.cli(DatasetCommand, args=argv, prog="lndf dataset", config=(tyro.conf.OmitSubcommandPrefixes,))

@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 import lndf  # noqa: F401  (pins the CPU code paths before numpy work)
-from lndf.objects.families import make_object
+from lndf.objects._families import make_object
 
 Z_TO_Y_UP = trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0])
 """Turns a Z-up mesh into the Y-up convention (+z becomes +y)."""
@@ -166,7 +166,7 @@ def write_corpus(folder: Path) -> dict[str, tuple[Path, dict]]:
 def use_coarse_coacd(monkeypatch, **params) -> None:
     """Decompose with coarser coacd ``params`` than the default (which takes minutes on a loaded
     2-core machine); the physics still runs on real hulls of the mesh."""
-    from lndf.objects import decompose as D
+    from lndf.objects import _decompose as D
 
     original, coarse = D.decompose, D.CoacdParams(preprocess_mode="off", **params)
     monkeypatch.setattr(D, "decompose", lambda mesh, params=None, cache_dir=None: original(mesh, coarse, cache_dir))

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 
-import lndf.evaluation.runner as runner
+import lndf.evaluation._runner as runner
 from lndf import _cpu
 from lndf.errors import ParameterError
 from lndf.evaluation import EvalConfig, evaluate, read_records
@@ -134,8 +134,8 @@ def _energy_at(transferer, world, kind: str, T_world_query: np.ndarray, seed: in
     """The optimiser's energy of one query-frame pose: the same latent (the first draw of its
     rng subsamples the cloud), the network field, all query points."""
     from lndf.geometry import transform_points
-    from lndf.transfer.optimizer import _encode, _energies, _target_tensor
-    from lndf.transfer.transfer import optimizer_config_for
+    from lndf.transfer._optimizer import _encode, _energies, _target_tensor
+    from lndf.transfer._transfer import optimizer_config_for
 
     cfg = optimizer_config_for("lndf", transferer.task, kind, seed=seed)
     f32 = dict(dtype=torch.float32)
@@ -154,7 +154,7 @@ def test_records_of_an_avx2_only_amd_machine_agree_up_to_onemkls_last_bits(pinne
     its energies to within 1e-6, measured 6e-7: a few float32 steps). The poses themselves are
     not: oneMKL ran its own branch there, and 200 optimiser steps carry its last-bit differences
     to 6 mm / 7 degrees. The outcomes agree in all 6 trials (unpinned, one placement differs)."""
-    from lndf.evaluation.trial import TrialSpec, sample_world
+    from lndf.evaluation._trial import TrialSpec, sample_world
     from lndf.geometry import invert_T
 
     reference = read_records(DATA / "amd_epyc_avx2.jsonl")

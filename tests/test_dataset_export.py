@@ -21,10 +21,10 @@ from lndf.dataset import (
     attach_side_table,
     dataset_info,
     export_demos,
-    layout,
     load_demos,
     object_mesh_path,
 )
+from lndf.dataset import _layout as layout
 from lndf.dataset import delete_episodes as lndf_delete_episodes
 from lndf.geometry import quat_wxyz_from_matrix
 from lndf.tasks import get_task
@@ -61,7 +61,7 @@ def test_layout_side_table_and_mesh(demos, dataset):
     import trimesh
 
     from lndf.dataset import _lerobot
-    from lndf.objects.families import make_object
+    from lndf.objects._families import make_object
 
     assert _lerobot.codebase_version() == layout.CODEBASE_VERSION
     info = json.loads((dataset / "meta" / "info.json").read_text())
@@ -294,10 +294,10 @@ def test_lerobot_edit_dataset_cli_in_place(demos, dataset, tmp_path):
     assert_demos_equal(demos[2], back[1])
 
 
-@pytest.mark.skipif(not __import__("lndf.sim.cameras", fromlist=["x"]).gl_available(), reason="needs GL rendering")
+@pytest.mark.skipif(not __import__("lndf.sim._cameras", fromlist=["x"]).gl_available(), reason="needs GL rendering")
 def test_video_export_renders_rgb_and_depth_from_qpos(demos, tmp_path):
     from lndf.dataset import _lerobot
-    from lndf.dataset.render import render_episode
+    from lndf.dataset._render import render_episode
 
     demo = demos[1]
     cam = demo.cameras[0].name
@@ -338,7 +338,7 @@ def test_video_export_renders_rgb_and_depth_from_qpos(demos, tmp_path):
 
 
 def test_no_gl_skips_images_with_a_message(demos, tmp_path, monkeypatch, capsys):
-    from lndf.dataset import render
+    from lndf.dataset import _render as render
 
     monkeypatch.setattr(render, "rgb_available", lambda: (False, "MUJOCO_GL=egl: no EGL display"))
     out = export_demos([demos[1]], tmp_path / "noimg", repo_id=REPO, cameras=[demos[1].cameras[0].name],

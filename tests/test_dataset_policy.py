@@ -37,7 +37,7 @@ def _run(args: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProc
 
 @pytest.fixture(scope="module")
 def oracle_dataset(tmp_path_factory) -> Path:
-    from lndf.dataset.render import rgb_available
+    from lndf.dataset._render import rgb_available
 
     ok, why = rgb_available()
     if not ok:

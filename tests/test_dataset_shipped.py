@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from lndf.dataset.shipped import SHIPPED_DIR, SHIPPED_IMAGE_SIZE, shipped_demo_dir, shipped_repo_id
+from lndf.dataset._shipped import SHIPPED_DIR, SHIPPED_IMAGE_SIZE, shipped_demo_dir, shipped_repo_id
 from lndf.tasks import TASK_NAMES
 
 MAX_MB_PER_TASK = 8.0
@@ -36,8 +36,8 @@ def test_shipped_demos_are_what_the_generator_makes(task):
     """Demo i depends only on (seed, i): regenerating demo 0 gives the shipped episode 0."""
     import numpy as np
 
-    from lndf.demos.generate import generate_oracle_demos
-    from lndf.dataset.shipped import SHIPPED_SEED
+    from lndf.demos._generate import generate_oracle_demos
+    from lndf.dataset._shipped import SHIPPED_SEED
 
     first = generate_oracle_demos(task, 1, SHIPPED_SEED, progress=False)[0]
     from lndf.dataset import load_demos

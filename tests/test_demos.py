@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from lndf.cli import main
-from lndf.demos.generate import generate_oracle_demos, oracle_demo, oracle_grasp, oracle_placement
+from lndf.demos._generate import generate_oracle_demos, oracle_demo, oracle_grasp, oracle_placement
 from lndf.errors import LndfError, ParameterError
-from lndf.objects.families import make_object
-from lndf.sim.poses import sample_object_pose, sample_scale
-from lndf.sim.scene import Scene, SceneConfig, SimObject
+from lndf.objects._families import make_object
+from lndf.sim._poses import sample_object_pose, sample_scale
+from lndf.sim._scene import Scene, SceneConfig, SimObject
 from lndf.tasks import TASKS, get_task
 
 OBJECTS_PER_CLASS = 50

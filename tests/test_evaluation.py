@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-import lndf.evaluation.runner as runner
+import lndf.evaluation._runner as runner
 from lndf.errors import LndfError, ParameterError
-from lndf.evaluation.paper import COLUMNS, render_table
+from lndf.evaluation._paper import COLUMNS, render_table
 from lndf.evaluation import EvalConfig, SuiteConfig, evaluate, evaluate_suite, read_records
 
 
@@ -62,7 +62,7 @@ def _without_timing(record):
 def test_one_pool_for_many_columns_gives_the_same_trials(tmp_path, bottle_demos, cheap_geom):
     """A suite's columns share one pool of worker processes; a trial's record does not depend on
     the pool, the worker it landed on or what that worker ran before."""
-    from lndf.evaluation.runner import evaluate_many
+    from lndf.evaluation._runner import evaluate_many
 
     cfg = dict(task="bottle_shelf", method="geom", test_class="bottle", demos=bottle_demos, seed=3)
     alone = evaluate(EvalConfig(pose="upright", trials=2, out=tmp_path / "alone", workers=1, **cfg), progress=False)
@@ -82,7 +82,7 @@ def test_one_pool_for_many_columns_gives_the_same_trials(tmp_path, bottle_demos,
 def test_many_columns_grow_evenly_and_resume_after_an_interruption(tmp_path, monkeypatch):
     """Trials go out round-robin over the columns; an interrupted run keeps what landed, and the
     rerun runs only the rest."""
-    from lndf.evaluation.runner import evaluate_many
+    from lndf.evaluation._runner import evaluate_many
 
     ran = []
 
@@ -132,7 +132,7 @@ def test_bad_inputs(tmp_path, bottle_demos):
         EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=2, out=tmp_path, objects_dir=tmp_path / "empty").validate()
     with pytest.raises(ParameterError, match="exactly one"):
         EvalConfig(task="bottle_shelf", method="geom", pose="upright", trials=2, out=tmp_path).validate()
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer._transfer import Transferer
 
     with pytest.raises(ParameterError, match="bottle_shelf"):
         Transferer("mug_rack", runner.load_task_demos("bottle_shelf", bottle_demos), "geom")
@@ -141,7 +141,7 @@ def test_bad_inputs(tmp_path, bottle_demos):
 
 
 def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_demos, cheap_geom, monkeypatch):
-    import lndf.evaluation.generate as gen
+    import lndf.evaluation._generate as gen
     from lndf.dataset import load_demos
 
     report = gen.generate_dataset(gen.GenerateConfig(task="bottle_shelf", test_class="bottle", count=2, out=tmp_path / "gen", method="geom", demos=bottle_demos, workers=1, seed=5, max_attempts=6),
@@ -163,9 +163,9 @@ def test_geom_grasp_and_placement_overlay_the_chosen_demo(bottle_demos):
     from scipy.spatial import cKDTree
 
     from lndf.geometry import invert_T, make_T, random_rotation, transform_points
-    from lndf.transfer.clearance import ClearanceConfig
-    from lndf.transfer.geom import GeomConfig
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer._clearance import ClearanceConfig
+    from lndf.transfer._geom import GeomConfig
+    from lndf.transfer._transfer import Transferer
 
     demos = runner.load_task_demos("bottle_shelf", bottle_demos)
     # The registration's own poses (clearance off): the moved cloud may put them under the table.
@@ -189,7 +189,7 @@ def test_geom_grasp_and_placement_overlay_the_chosen_demo(bottle_demos):
 
 
 def test_val_split_draws_the_held_out_train_seeds(tmp_path):
-    from lndf.evaluation.trial import TEST_POOL, TEST_SEED_BASE, VAL_SEED_BASE, TrialSpec, _sample_object, _trial_rng
+    from lndf.evaluation._trial import TEST_POOL, TEST_SEED_BASE, VAL_SEED_BASE, TrialSpec, _sample_object, _trial_rng
 
     for split, base in (("test", TEST_SEED_BASE), ("val", VAL_SEED_BASE)):
         spec = TrialSpec("bottle_shelf", "lndf", "upright", 4, 0, "bottle", None, split)
@@ -205,7 +205,7 @@ def test_elndf_transfers_with_the_same_interface(bottle_demos):
     import torch
 
     from lndf.model import ELNDFConfig, ELNDFNet
-    from lndf.transfer.transfer import Transferer
+    from lndf.transfer._transfer import Transferer
 
     torch.manual_seed(0)
     net = ELNDFNet(ELNDFConfig(channels=8, hidden_dim=16, decoder_blocks=1)).eval()

@@ -16,7 +16,7 @@ from dataclasses import replace
 
 import pytest
 
-import lndf.evaluation.runner as runner
+import lndf.evaluation._runner as runner
 from lndf.errors import ParameterError
 from lndf.evaluation import EvalConfig, evaluate, evaluate_many, read_records
 
@@ -135,7 +135,7 @@ import sys, time
 from pathlib import Path
 
 import lndf
-import lndf.evaluation.runner as runner
+import lndf.evaluation._runner as runner
 from lndf.evaluation._ray_backend import RayBackend
 
 def slow_trial(spec, transferer):
@@ -179,7 +179,7 @@ def test_a_killed_driver_resumes_without_redoing_trials(tmp_path, ray_cluster, b
 
 def test_generate_through_ray_writes_the_local_pools_dataset(tmp_path, ray_cluster, bottle_demos, monkeypatch):
     """Attempts as Ray tasks, kept in attempt order: the same episodes as one local process."""
-    import lndf.evaluation.generate as gen
+    import lndf.evaluation._generate as gen
     from lndf.dataset import load_demos
 
     monkeypatch.setattr(runner, "make_transferer", _cheap_factory())

@@ -121,12 +121,12 @@ def test_imports_are_at_the_top_unless_a_comment_says_why(module):
 
 
 def test_the_layer_check_catches_an_upward_and_an_unexplained_import():
-    upward = ast.parse("from lndf.evaluation.runner import evaluate\n")
-    assert [t for _, t in _imports(upward, "lndf.sim.scene", False)] == ["lndf.evaluation.runner"]
-    assert _level(_unit("lndf.evaluation.runner")) > _level(_unit("lndf.sim.scene"))
+    upward = ast.parse("from lndf.evaluation._runner import evaluate\n")
+    assert [t for _, t in _imports(upward, "lndf.sim._scene", False)] == ["lndf.evaluation._runner"]
+    assert _level(_unit("lndf.evaluation._runner")) > _level(_unit("lndf.sim._scene"))
     hidden = ast.parse("def f():\n    import torch\n    from lndf import tasks\n")
     assert len(_function_level(hidden)) == 2
-    assert _unit("lndf.cli.evaluation") in COMPOSITION_ROOTS
+    assert _unit("lndf.cli._evaluation") in COMPOSITION_ROOTS
 
 
 PACKAGES = sorted(name for name, path in MODULES.items() if path.name == "__init__.py")
@@ -146,3 +146,19 @@ def test_the_cli_entry_point_loads_no_heavy_library():
             "print(','.join(heavy))")
     out = subprocess.run([sys.executable, "-c", code, *HEAVY], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "", f"import lndf.cli loads {out.stdout.strip()}: `lndf --help` would pay for them"
+
+
+def test_a_package_keeps_its_modules_private():
+    """A package's public surface is its ``__init__`` list; its modules are named ``_*`` (as viser's)."""
+    public = [name for name in MODULES if name.startswith("lndf.") and name.count(".") == 2
+              and not name.rsplit(".", 1)[1].startswith("_") and MODULES[name].name != "__main__.py"]
+    assert not public, f"modules not named _*: {public}; rename them and list their public names in __init__"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m.split(".")[0] == "studio"))
+def test_the_studio_uses_only_the_packages_public_names(module):
+    path = MODULES[module]
+    private = [f"{path.relative_to(ROOT)}:{node.lineno} imports {target}"
+               for node, target in _imports(ast.parse(path.read_text()), module, path.name == "__init__.py")
+               if target.startswith("lndf.") and any(part.startswith("_") for part in target.split(".")[2:3])]
+    assert not private, "import the package instead (add the name to its __init__ list):\n" + "\n".join(private)

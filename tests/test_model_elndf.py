@@ -10,7 +10,7 @@ import torch
 from lndf.errors import ParameterError
 from lndf.geometry import random_rotation
 from lndf.model import ELNDFConfig, ELNDFNet, build_model, load_model, save_checkpoint
-from lndf.model import elndf_net
+from lndf.model import _elndf_net as elndf_net
 
 TINY = ELNDFConfig(channels=8, layers=3, k_encoder=6, k_decoder=5, hidden_dim=16, decoder_blocks=2)
 

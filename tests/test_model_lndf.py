@@ -7,7 +7,7 @@ import torch
 
 from lndf.errors import ParameterError
 from lndf.model import LNDFConfig, LNDFNet, build_model, load_model, save_checkpoint
-from lndf.model.layers import local_max_pool, scatter_mean_to_grid, voxel_index
+from lndf.model._layers import local_max_pool, scatter_mean_to_grid, voxel_index
 
 TINY = LNDFConfig(c_dim=8, hidden_dim=16, grid_resolution=8, unet_f_maps=8, unet_levels=2)
 

@@ -9,7 +9,7 @@ import sys
 import trimesh
 
 from lndf.cli import main
-from lndf.objects.io import save_mesh
+from lndf.objects._io import save_mesh
 
 
 def run(capsys, *args) -> tuple[int, str, str]:

@@ -10,9 +10,9 @@ import trimesh
 
 from lndf.cli import main
 from lndf.errors import MeshError
-from lndf.objects.families import make_object
-from lndf.objects.handles import HandleSpec, attach_handle
-from lndf.objects.io import ImportOptions, explain_up, import_mesh, save_mesh
+from lndf.objects._families import make_object
+from lndf.objects._handles import HandleSpec, attach_handle
+from lndf.objects._io import ImportOptions, explain_up, import_mesh, save_mesh
 from tests.mesh_corpus import CORPUS, Z_TO_Y_UP, _scan_like, write_corpus
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
-import lndf.objects.decompose as dec
-from lndf.objects.decompose import CoacdParams, collision_hulls, decompose, revolved_convex_parts
-from lndf.objects.families import make_object
+import lndf.objects._decompose as dec
+from lndf.objects._decompose import CoacdParams, collision_hulls, decompose, revolved_convex_parts
+from lndf.objects._families import make_object
 
 
 def _inside_any(hulls, points):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from lndf.objects.families import CATEGORIES, make_object
-from lndf.objects.handles import MIN_CLEARANCE_M
+from lndf.objects._families import CATEGORIES, make_object
+from lndf.objects._handles import MIN_CLEARANCE_M
 from lndf.errors import ParameterError
 
 SEEDS = list(range(1_000_000, 1_000_020)) + list(range(0, 5))

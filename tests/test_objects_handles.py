@@ -9,9 +9,9 @@ import pytest
 import trimesh
 
 from lndf.errors import MeshError, ParameterError
-from lndf.objects.families import make_object
-from lndf.objects.handles import MIN_CLEARANCE_M, HandleSpec, attach_handle
-from lndf.objects.io import import_mesh, save_mesh
+from lndf.objects._families import make_object
+from lndf.objects._handles import MIN_CLEARANCE_M, HandleSpec, attach_handle
+from lndf.objects._io import import_mesh, save_mesh
 
 
 def _check_handle_result(body, result, handle):

@@ -15,7 +15,7 @@ from tests.mesh_corpus import Z_TO_Y_UP, two_part_bottle
 @pytest.fixture(scope="module")
 def user_bottles(tmp_path_factory) -> Path:
     """A two-part bottle with an open cap (glb) and a bottle exported in centimetres, Y-up (obj)."""
-    from lndf.objects.families import make_object
+    from lndf.objects._families import make_object
 
     folder = tmp_path_factory.mktemp("user_bottles")
     two_part_bottle(folder)
@@ -42,7 +42,7 @@ def test_eval_on_a_folder_of_meshes_runs_every_trial(tmp_path, bottle_demos, use
 def test_generate_on_a_folder_of_meshes_ships_and_rebuilds_each_mesh(tmp_path, bottle_demos, user_bottles, cheap_geom):
     import trimesh
 
-    import lndf.evaluation.generate as gen
+    import lndf.evaluation._generate as gen
     from lndf.dataset import load_demos
 
     report = gen.generate_dataset(gen.GenerateConfig(task="bottle_shelf", test_class=None, count=1, out=tmp_path / "gen", method="geom", demos=bottle_demos, workers=1, seed=2, max_attempts=6, objects_dir=user_bottles), progress=False)

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from lndf.errors import MeshError, ParameterError
-from lndf.objects.io import ImportOptions, guess_units, import_mesh, read_mesh_file, save_mesh
+from lndf.objects._io import ImportOptions, guess_units, import_mesh, read_mesh_file, save_mesh
 
 
 def _bottle(scale: float) -> trimesh.Trimesh:

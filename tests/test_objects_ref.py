@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from lndf.errors import LndfError, ParameterError
-from lndf.objects.families import make_object
-from lndf.objects.io import ImportOptions
-from lndf.objects.ref import ObjectRef
+from lndf.objects._families import make_object
+from lndf.objects._io import ImportOptions
+from lndf.objects._ref import ObjectRef
 from tests.mesh_corpus import cm_y_up_mug, scan_with_holes
 
 
@@ -52,7 +52,7 @@ def test_a_repaired_scan_rebuilds_the_same_and_a_missing_file_says_so(tmp_path):
     ref = ObjectRef.from_file(path)
     mesh, report = ref.mesh_and_repair()
     assert mesh.is_watertight and report.repairs
-    from lndf.objects.io import import_mesh
+    from lndf.objects._io import import_mesh
 
     fresh, _ = import_mesh(path)  # not the memoised copy
     assert np.array_equal(fresh.vertices, mesh.vertices)

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from lndf.errors import ParameterError
-from lndf.objects.sets import ObjectSet, ObjectSetError, generate_set, split_of_seed, split_seeds
+from lndf.objects._sets import ObjectSet, ObjectSetError, generate_set, split_of_seed, split_seeds
 
 
 def test_splits_are_disjoint_for_any_seed_and_count():

@@ -8,8 +8,8 @@ import trimesh
 
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, random_rotation, transform_points
-from lndf.objects.families import make_object
-from lndf.sim.cameras import (
+from lndf.objects._families import make_object
+from lndf.sim._cameras import (
     DEFAULT_FOCUS_WORLD,
     Camera,
     gl_available,
@@ -96,7 +96,7 @@ def test_wrist_camera_follows_the_tcp_and_sees_between_the_fingers():
     """The wrist camera rides on the TCP (same pose in the TCP frame wherever the hand is), looks
     along the approach, and sees the TCP near the image's vertical centre line with the two
     fingertips (+-y of the TCP, 4 cm open) left and right of it."""
-    from lndf.sim.cameras import T_TCP_WRIST_CAM, WRIST_CAMERA, wrist_camera
+    from lndf.sim._cameras import T_TCP_WRIST_CAM, WRIST_CAMERA, wrist_camera
 
     rng = np.random.default_rng(5)
     T_world_tcp = make_T(random_rotation(rng), rng.normal(size=3))

@@ -7,10 +7,10 @@ import pytest
 
 from lndf.errors import ParameterError
 from lndf.geometry import make_T, rotation_about_axis
-from lndf.demos.oracle import grasp_candidates, placement_candidates
-from lndf.objects.families import make_object
-from lndf.sim.checks import grasp_check, place_check
-from lndf.sim.scene import T_WORLD_RACK, Scene, SceneConfig, SimObject
+from lndf.demos._oracle import grasp_candidates, placement_candidates
+from lndf.objects._families import make_object
+from lndf.sim._checks import grasp_check, place_check
+from lndf.sim._scene import T_WORLD_RACK, Scene, SceneConfig, SimObject
 
 
 @pytest.fixture(scope="module")

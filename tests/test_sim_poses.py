@@ -7,8 +7,8 @@ import pytest
 
 from lndf.errors import ParameterError
 from lndf.geometry import is_rigid, transform_points
-from lndf.objects.families import make_object
-from lndf.sim.poses import SCALE_RANGE, sample_object_pose, sample_scale
+from lndf.objects._families import make_object
+from lndf.sim._poses import SCALE_RANGE, sample_object_pose, sample_scale
 
 
 def test_upright_rests_on_the_table_with_random_yaw():

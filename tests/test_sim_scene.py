@@ -8,9 +8,9 @@ import trimesh
 
 from lndf.errors import GeometryError, ParameterError
 from lndf.geometry import make_T
-from lndf.objects.families import make_object
-from lndf.sim.gripper import MAX_OPENING_M, TCP_OFFSET_M
-from lndf.sim.scene import Scene, SceneConfig, SimObject
+from lndf.objects._families import make_object
+from lndf.sim._gripper import MAX_OPENING_M, TCP_OFFSET_M
+from lndf.sim._scene import Scene, SceneConfig, SimObject
 
 
 def _box_object(width_m: float) -> SimObject:
@@ -73,8 +73,8 @@ def test_bad_scene_inputs():
 
 
 def test_scene_cloud_is_segmented_and_occluded():
-    from lndf.demos.oracle import placement_candidates
-    from lndf.sim.cameras import gl_available, reference_cameras
+    from lndf.demos._oracle import placement_candidates
+    from lndf.sim._cameras import gl_available, reference_cameras
 
     obj = SimObject.from_procedural(make_object("mug", 5))
     open_scene = Scene(obj, SceneConfig(fixture="none"))

@@ -1,4 +1,4 @@
-"""The solids of lndf.sim.solids are the compiled scene's geoms: same centres, axes and sizes."""
+"""The solids of lndf.sim._solids are the compiled scene's geoms: same centres, axes and sizes."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import pytest
 
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, rotation_about_axis
-from lndf.objects.families import make_object
-from lndf.sim.gripper import MAX_OPENING_M
-from lndf.sim.scene import Scene, SceneConfig, SimObject
-from lndf.sim.solids import (Box, Capsule, Cylinder, count_inside, fixture_solids, gripper_corners_tcp,
+from lndf.objects._families import make_object
+from lndf.sim._gripper import MAX_OPENING_M
+from lndf.sim._scene import Scene, SceneConfig, SimObject
+from lndf.sim._solids import (Box, Capsule, Cylinder, count_inside, fixture_solids, gripper_corners_tcp,
                              gripper_solids_tcp)
 
 

@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from lndf.demos.generate import oracle_grasp, oracle_placement
-from lndf.objects.families import make_object
-from lndf.sim.scene import Scene, SceneConfig, SimObject
-from lndf.sim.trajectory import TrajectoryConfig, simulate_trajectory
+from lndf.demos._generate import oracle_grasp, oracle_placement
+from lndf.objects._families import make_object
+from lndf.sim._scene import Scene, SceneConfig, SimObject
+from lndf.sim._trajectory import TrajectoryConfig, simulate_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_grasp_only_episode_and_fps():
 
 
 def test_mug_hangs_on_the_rack_after_a_physical_place():
-    from lndf.sim.trajectory import peg_direction_world
+    from lndf.sim._trajectory import peg_direction_world
 
     scene = Scene(SimObject.from_procedural(make_object("mug", 6)), SceneConfig(fixture="rack"))
     G, _ = oracle_grasp(scene, np.eye(4), "rim")

@@ -10,7 +10,7 @@ import viser
 
 import studio.app as app
 from lndf.geometry import make_T
-from lndf.sim.checks import GraspResult, PlaceResult, describe_outcome
+from lndf.sim._checks import GraspResult, PlaceResult, describe_outcome
 from lndf.tasks import TASK_NAMES, get_task
 from studio import Studio, StudioConfig
 from studio._session import Session
@@ -139,7 +139,7 @@ def test_suggest_proposes_the_grasp_and_placement_the_demos_give(tmp_path, serve
     placement there and tests both: before the first demo the task's shipped demos propose it,
     after it the session's own. The demos are encoded once and again only when the recorded ones
     change."""
-    import lndf.transfer.transfer as transfer_module
+    import lndf.transfer._transfer as transfer_module
     from tests.test_studio_server import author_demos_on_current_object, author_valid_demos
 
     built = []

@@ -39,7 +39,7 @@ def author_demos_on_current_object(studio: Studio, count: int = 1, landmarks: di
     stand in for where the user's eye puts the gripper on an object without any."""
     import dataclasses
 
-    from lndf.demos.oracle import grasp_candidates, placement_candidates
+    from lndf.demos._oracle import grasp_candidates, placement_candidates
 
     task = studio.task
     obj = studio.scene.obj if landmarks is None else dataclasses.replace(studio.scene.obj, landmarks=landmarks)
@@ -233,7 +233,7 @@ def test_the_meshes_users_bring_go_from_upload_to_a_transferred_suggestion(tmp_p
     triangles): imported standing, Test grasp, Test place, Record, Export, ``load_demos`` gives
     back the simulated mesh, and the demo transfers back onto the object (Suggest; Geom with
     fewer RANSAC iterations, coacd coarser: the physics still runs on real hulls)."""
-    from lndf.objects.families import make_object
+    from lndf.objects._families import make_object
     from tests.mesh_corpus import CORPUS
 
     # Fine enough for the bottle's neck under its cap (at threshold 0.2 its hull traps the fingers).

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from lndf.errors import ParameterError
-from lndf.objects.families import CATEGORIES
+from lndf.objects._families import CATEGORIES
 from lndf.tasks import TASK_NAMES, get_task
 
 

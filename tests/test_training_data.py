@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from lndf.errors import ParameterError
-from lndf.objects.families import make_object
-from lndf.training.configs import DataConfig, SensorNoise
-from lndf.training.data import ShardSampler, generate_shards, load_shards, make_sample, surface_cloud
+from lndf.objects._families import make_object
+from lndf.training._configs import DataConfig, SensorNoise
+from lndf.training._data import ShardSampler, generate_shards, load_shards, make_sample, surface_cloud
 
 CFG = DataConfig(objects_per_category=2, cloud_source="surface", cloud_points=300, queries_per_class=200,
                  shard_size=4)

@@ -7,7 +7,7 @@ import torch
 from torch.nn import functional as F
 
 from lndf.errors import ParameterError
-from lndf.training.losses import contrastive_loss, distance_targets, occupancy_bce, sample_contrast_indices
+from lndf.training._losses import contrastive_loss, distance_targets, occupancy_bce, sample_contrast_indices
 
 
 def test_distance_targets_normalise_and_decay():

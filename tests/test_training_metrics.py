@@ -6,9 +6,9 @@ import numpy as np
 import torch
 
 from lndf.model import LNDFConfig, LNDFNet
-from lndf.objects.families import make_object
-from lndf.training.configs import HealthConfig
-from lndf.training.metrics import evaluate_model, landmark_points
+from lndf.objects._families import make_object
+from lndf.training._configs import HealthConfig
+from lndf.training._metrics import evaluate_model, landmark_points
 
 
 def test_landmarks_lie_on_their_features():

@@ -10,9 +10,9 @@ import pytest
 import torch
 
 from lndf.model import ELNDFConfig, LNDFConfig, NDFConfig, load_model, read_checkpoint
-from lndf.training.configs import TrainConfig, cross_view_overrides, get_config
-from lndf.training.configs import DataConfig
-from lndf.training.trainer import RunError, train
+from lndf.training._configs import TrainConfig, cross_view_overrides, get_config
+from lndf.training._configs import DataConfig
+from lndf.training._trainer import RunError, train
 
 DATA = DataConfig(objects_per_category=3, cloud_source="surface", cloud_points=256, queries_per_class=256, shard_size=9)
 VAL = dataclasses.replace(DATA, objects_per_category=1, split="val")
@@ -111,7 +111,7 @@ def test_sigterm_asks_the_loop_to_stop():
     import os
     import signal
 
-    from lndf.training.trainer import _StopOnSignal
+    from lndf.training._trainer import _StopOnSignal
 
     before = signal.getsignal(signal.SIGTERM)
     with _StopOnSignal() as stop:

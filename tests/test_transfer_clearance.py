@@ -6,16 +6,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lndf.demos.oracle import grasp_candidates, placement_candidates
+from lndf.demos._oracle import grasp_candidates, placement_candidates
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, rotation_about_axis
-from lndf.objects.families import make_object
-from lndf.sim.cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-from lndf.sim.checks import grasp_check, place_check
-from lndf.sim.scene import Scene, SceneConfig, SimObject
-from lndf.sim.solids import Box, Capsule, Cylinder, fixture_solids, gripper_corners_tcp
-from lndf.transfer import clearance
-from lndf.transfer.clearance import ClearanceConfig, clear_grasp, clear_place
+from lndf.objects._families import make_object
+from lndf.sim._cameras import DEFAULT_FOCUS_WORLD, reference_cameras
+from lndf.sim._checks import grasp_check, place_check
+from lndf.sim._scene import Scene, SceneConfig, SimObject
+from lndf.sim._solids import Box, Capsule, Cylinder, fixture_solids, gripper_corners_tcp
+from lndf.transfer import _clearance as clearance
+from lndf.transfer._clearance import ClearanceConfig, clear_grasp, clear_place
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from lndf.transfer.grid_field import GridField, trilinear
+from lndf.transfer._grid_field import GridField, trilinear
 
 
 def _volume(R=7, D=5, seed=0):

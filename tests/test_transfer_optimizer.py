@@ -9,10 +9,10 @@ import torch
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, random_rotation, rotation_angle_deg, transform_points
 from lndf.model import NDFConfig, NDFNet
-from lndf.objects.families import make_object
-from lndf.transfer.geom import GeomConfig, prepare, register_to_demos
-from lndf.transfer.optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose, query_pose_energies
-from lndf.transfer.query_points import grasp_query_set, place_query_set
+from lndf.objects._families import make_object
+from lndf.transfer._geom import GeomConfig, prepare, register_to_demos
+from lndf.transfer._optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose, query_pose_energies
+from lndf.transfer._query_points import grasp_query_set, place_query_set
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     queries = grasp_query_set("mug_rack", 300, seed=0).points
     top = obj.landmarks["height_m"]
     T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], top])
-    from lndf.transfer.optimizer import target_descriptors
+    from lndf.transfer._optimizer import target_descriptors
 
     target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
     T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
@@ -92,7 +92,7 @@ def test_pose_energies_score_the_optimisers_answer_and_a_known_pose(mug_cloud):
     model = KeypointField()
     queries = grasp_query_set("mug_rack", 200, seed=0).points
     T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], obj.landmarks["height_m"]])
-    from lndf.transfer.optimizer import target_descriptors
+    from lndf.transfer._optimizer import target_descriptors
 
     target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
     cfg = PoseOptimizerConfig(n_init=8, iterations=150, lr=0.02, field="network", energy="cos", cloud_points=len(cloud),
@@ -135,8 +135,8 @@ def test_geom_recovers_a_known_transform(mug_cloud):
 _GEOM_IN_A_FRESH_PROCESS = """
 import json, sys
 import numpy as np
-from lndf.objects.families import make_object
-from lndf.transfer.geom import GeomConfig, prepare, register_to_demos
+from lndf.objects._families import make_object
+from lndf.transfer._geom import GeomConfig, prepare, register_to_demos
 
 def half(category, seed):  # a partial view: the half facing +x
     pts = np.asarray(make_object(category, seed).mesh.sample(8000, seed=seed))

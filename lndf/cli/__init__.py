@@ -14,12 +14,12 @@ from typing import Annotated, Union
 import tyro
 
 from lndf import _cpu
-from lndf.cli.dataset import DatasetCommand
-from lndf.cli.demos import DemosCommand
-from lndf.cli.evaluation import EvalCommand
-from lndf.cli.objects import ObjectsCommand
-from lndf.cli.training import ModelCommand, TrainPreset
-from lndf.cli.transfer import Transfer
+from lndf.cli._dataset import DatasetCommand
+from lndf.cli._demos import DemosCommand
+from lndf.cli._evaluation import EvalCommand
+from lndf.cli._objects import ObjectsCommand
+from lndf.cli._training import ModelCommand, TrainPreset
+from lndf.cli._transfer import Transfer
 from lndf.errors import LndfError
 from studio.config import StudioConfig
 

@@ -5,16 +5,16 @@
     push_dataset(out, "me/mug_rack_demos")  # to the Hugging Face Hub
 
 Every call into lerobot / huggingface_hub lives in ``lndf.dataset._lerobot``; what goes where
-on disk is described in ``lndf.dataset.layout``.
+on disk is described in ``lndf.dataset._layout``.
 """
 
 from lndf._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    "edit": ("delete_episodes",),
-    "errors": ("DatasetError", "DatasetVersionError", "FeatureMismatchError", "HubError", "NotADatasetError",
+    "_edit": ("delete_episodes",),
+    "_errors": ("DatasetError", "DatasetVersionError", "FeatureMismatchError", "HubError", "NotADatasetError",
         "SideTableError",),
-    "export": ("append_demos", "export_demos", "write_shipped",),
-    "hub": ("download_dataset", "push_dataset",),
-    "load": ("attach_side_table", "dataset_info", "load_demos", "object_mesh_path",),
+    "_export": ("append_demos", "episode_uid", "export_demos", "write_shipped",),
+    "_hub": ("download_dataset", "push_dataset",),
+    "_load": ("attach_side_table", "dataset_info", "load_demos", "object_mesh_path",),
 })

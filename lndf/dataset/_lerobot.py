@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lndf.dataset.errors import DatasetError, HubError
+from lndf.dataset._errors import DatasetError, HubError
 
 if TYPE_CHECKING:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset

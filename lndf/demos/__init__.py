@@ -4,8 +4,8 @@
 from lndf._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    "generate": ("generate_oracle_demos", "oracle_demo", "oracle_grasp", "oracle_grasps", "oracle_placement",
+    "_generate": ("generate_oracle_demos", "oracle_demo", "oracle_grasp", "oracle_grasps", "oracle_placement",
         "oracle_placements",),
-    "oracle": ("grasp_candidates", "placement_candidates",),
-    "record": ("Demo",),
+    "_oracle": ("grasp_candidates", "placement_candidates",),
+    "_record": ("Demo", "build_demo",),
 })

@@ -9,10 +9,10 @@ processes or on Ray, resumable, summarised in the layout of Table I of the L-NDF
 from lndf._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    "config": ("BackendConfig", "EvalConfig", "GenerateConfig", "SuiteConfig"),
-    "generate": ("GenerateReport", "attempt_episode", "generate_dataset"),
-    "paper": ("COLUMNS", "paper_value", "render_table"),
-    "runner": ("evaluate", "evaluate_many", "evaluate_suite", "gather", "open_backend", "plot_table1", "read_records",
+    "_config": ("BackendConfig", "EvalConfig", "GenerateConfig", "SuiteConfig"),
+    "_generate": ("GenerateReport", "attempt_episode", "generate_dataset"),
+    "_paper": ("COLUMNS", "METHOD_LABELS", "paper_value", "render_table"),
+    "_runner": ("evaluate", "evaluate_many", "evaluate_suite", "gather", "open_backend", "plot_table1", "read_records",
                "summarise", "write_report"),
-    "trial": ("TrialSpec", "TrialWorld", "run_trial", "sample_world"),
+    "_trial": ("TrialSpec", "TrialWorld", "run_trial", "sample_world"),
 })

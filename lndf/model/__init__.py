@@ -12,11 +12,11 @@ All share one interface::
 from lndf._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    "checkpoint": ("CHECKPOINT_FORMAT_VERSION", "MODEL_KINDS", "CheckpointError", "build_model", "default_checkpoint_path",
+    "_checkpoint": ("CHECKPOINT_FORMAT_VERSION", "MODEL_KINDS", "CheckpointError", "build_model", "default_checkpoint_path",
         "load_model", "read_checkpoint", "save_checkpoint",),
-    "configs": ("ELNDFConfig", "LNDFConfig", "NDFConfig",),
-    "elndf_net": ("ELNDFNet",),
-    "field": ("FieldOutput", "Latent",),
-    "lndf_net": ("LNDFNet",),
-    "ndf_net": ("NDFNet",),
+    "_configs": ("ELNDFConfig", "LNDFConfig", "NDFConfig",),
+    "_elndf_net": ("ELNDFNet",),
+    "_field": ("FieldOutput", "Latent",),
+    "_lndf_net": ("LNDFNet",),
+    "_ndf_net": ("NDFNet",),
 })

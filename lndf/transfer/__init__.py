@@ -12,12 +12,12 @@ the observed cloud and the fixture.
 from lndf._lazy import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
-    "clearance": ("Clearance", "ClearanceConfig", "clear_grasp", "clear_place"),
-    "factory": ("WORKER_TORCH_THREADS", "load_task_demos", "make_transferer", "model_from_bytes"),
-    "geom": ("GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register_to_demos"),
-    "grid_field": ("GridField", "trilinear"),
-    "optimizer": ("PoseOptimizerConfig", "PoseResult", "optimise_query_pose", "query_pose_energies",
+    "_clearance": ("Clearance", "ClearanceConfig", "clear_grasp", "clear_place"),
+    "_factory": ("WORKER_TORCH_THREADS", "load_task_demos", "make_transferer", "model_from_bytes"),
+    "_geom": ("GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register_to_demos"),
+    "_grid_field": ("GridField", "trilinear"),
+    "_optimizer": ("PoseOptimizerConfig", "PoseResult", "optimise_query_pose", "query_pose_energies",
                   "target_descriptors"),
-    "query_points": ("Cylinder", "GripperBox", "QuerySet", "TASK_QUERY_SHAPES", "grasp_query_set", "place_query_set"),
-    "transfer": ("Prediction", "TASK_ENERGY", "Transferer", "apply_clearance", "optimizer_config_for"),
+    "_query_points": ("Cylinder", "GripperBox", "QuerySet", "TASK_QUERY_SHAPES", "grasp_query_set", "place_query_set"),
+    "_transfer": ("Prediction", "TASK_ENERGY", "Transferer", "apply_clearance", "optimizer_config_for"),
 })

@@ -1,0 +1,347 @@
+"""Descriptor-energy pose optimisation: find where a query-point set must sit on a new
+object so that the descriptors there match the demos'.
+
+All ``M`` initialisations are optimised together in one tensor. Two ways to evaluate the field:
+
+- ``field="network"``: the network at every step (what the reference does).
+- ``field="cached"`` (default): the descriptor field of the observed cloud is a fixed function of
+  position, so it is sampled once on a grid around the cloud and trilinearly interpolated during
+  the optimisation (``lndf.transfer._grid_field``); the best few candidates are then refined on the
+  true network. The grid pass is one batched forward (no gradients); each step afterwards reads
+  8 grid corners per point as one weighted sum, with an analytic gradient, several times cheaper
+  than a network step (``benchmarks/transfer.py`` measures both).
+
+Either way the network's weights are frozen while it runs, so backward passes compute gradients
+for the poses only.
+
+Pose parameterisation: for initialisation j, ``X_j = Exp(w_j) R0_j (q - c_q) + p_j`` with ``q``
+the query points in their frame, ``c_q`` their centroid (rotating about the set's own centre
+conditions the problem better than rotating about the cloud mean), ``R0_j`` uniform random,
+``w_j`` (axis-angle) starting at 0, and ``p_j`` starting at the cloud mean plus (for L-NDF) a
+uniform offset inside the cloud's bounding box.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from lndf.errors import ParameterError
+from lndf.geometry import make_T, random_rotation
+from lndf.transfer._grid_field import GridField
+
+__all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_query_pose", "query_pose_energies"]
+
+
+@dataclass(frozen=True)
+class PoseOptimizerConfig:
+    """Settings of the pose optimiser. Defaults: L-NDF's with a coarse start
+    (the 10 best of 2000 random poses instead of 20 random ones) and 200 instead of 500 steps,
+    which measured better success in less time (docs/evaluation.md has the figures);
+    ``reference()`` is the reference's loop."""
+
+    n_init: int = 10
+    """Initialisations optimised in parallel (the reference: 20 random ones for L-NDF)."""
+    iterations: int = 200
+    """Adam steps (an early stop ends sooner once every initialisation has converged)."""
+    lr: float = 0.01
+    """Adam learning rate on axis-angle (rad) and translation (m)."""
+    energy: Literal["l1", "cos"] = "l1"
+    """Descriptor mismatch: mean absolute difference, or negative cosine similarity."""
+    random_translation: bool = True
+    """Start translations uniformly in the cloud's bounding box (L-NDF) or at its mean (NDF)."""
+    cloud_points: int = 1500
+    """Observed-cloud points fed to the encoder."""
+    field: Literal["cached", "network"] = "cached"
+    """Evaluate descriptors from a precomputed grid (fast) or the network at every step."""
+    cache_resolution: int = 56
+    """Grid vertices per side for the cached field."""
+    cache_margin_m: float = 0.06
+    """How far the cached grid extends beyond the cloud and the reach of the query set."""
+    cache_band_m: float = 0.0
+    """With the cached field: evaluate the network only at grid vertices within this distance of
+    the cloud, the others copy the nearest such vertex (0: every vertex)."""
+    refine_top_k: int = 3
+    """With the cached field: candidates refined on the true network."""
+    refine_iterations: int = 40
+    """With the cached field: network steps for each refined candidate."""
+    tolerance: float = 1e-4
+    """Early stop once no initialisation has lowered its best energy by more than this over 25
+    steps (0: always run every iteration, as the reference)."""
+    coarse_candidates: int = 2000
+    """Random poses scored (no gradients) before the optimisation; the ``n_init`` best start it.
+    0: ``n_init`` plain random starts, as the reference."""
+    coarse_points: int = 200
+    """Query points used to score the coarse candidates."""
+    loop_points: int = 0
+    """Query points (a fixed random subset) used in the main loop; 0: all. The ranking
+    energies and the network refinement always use all."""
+    seed: int = 0
+
+    @classmethod
+    def reference(cls, **overrides) -> "PoseOptimizerConfig":
+        """The reference's loop: 500 steps from plain random starts, no early stop."""
+        return cls(**{"n_init": 20, "iterations": 500, "coarse_candidates": 0, "tolerance": 0.0, **overrides})
+
+    def validate(self) -> "PoseOptimizerConfig":
+        if self.n_init < 1 or self.iterations < 1:
+            raise ParameterError("n_init and iterations must be >= 1")
+        if self.energy not in ("l1", "cos"):
+            raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
+        if self.field not in ("cached", "network"):
+            raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
+        if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0:
+            raise ParameterError("coarse_candidates and loop_points must be >= 0 and coarse_points >= 1")
+        if self.cache_band_m < 0:
+            raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
+        if not 8 <= self.cache_resolution <= 160:
+            raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
+        return self
+
+
+@dataclass
+class PoseResult:
+    """``T_world_query`` maps the query frame into the world for the best initialisation;
+    ``candidates`` (M, 4, 4) and ``energies`` (M,) are all initialisations, best first."""
+
+    T_world_query: np.ndarray
+    energy: float
+    candidates: np.ndarray
+    energies: np.ndarray
+    iterations: int
+    seconds: float
+
+
+def _device(model: torch.nn.Module) -> torch.device:
+    return next(model.parameters()).device
+
+
+def _subsample(cloud: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    idx = rng.choice(len(cloud), size=n, replace=len(cloud) < n)
+    return cloud[idx]
+
+
+def _check_cloud(cloud_world: np.ndarray, name: str) -> np.ndarray:
+    cloud = np.asarray(cloud_world, dtype=np.float64)
+    if cloud.ndim != 2 or cloud.shape[1] != 3 or len(cloud) < 20:
+        raise ParameterError(f"{name} must be an (N, 3) point cloud with N >= 20, got shape {cloud.shape}")
+    if not np.all(np.isfinite(cloud)):
+        raise ParameterError(f"{name} contains NaN or infinite points")
+    return cloud
+
+
+@torch.no_grad()
+def target_descriptors(model, clouds_world: Sequence[np.ndarray], query_points_world: Sequence[np.ndarray],
+                       cloud_points: int = 2000, seed: int = 0) -> np.ndarray:
+    """Mean over demos of the descriptors at each demo's posed query points."""
+    if len(clouds_world) == 0 or len(clouds_world) != len(query_points_world):
+        raise ParameterError("need one query-point set per demo cloud, and at least one demo")
+    rng = np.random.default_rng(seed)
+    device = _device(model)
+    out = []
+    for cloud, queries in zip(clouds_world, query_points_world):
+        cloud = _subsample(_check_cloud(cloud, "demo cloud"), cloud_points, rng)
+        latent = model.encode(torch.as_tensor(cloud, dtype=torch.float32, device=device)[None])
+        q = torch.as_tensor(np.asarray(queries), dtype=torch.float32, device=device)[None]
+        out.append(model.query(latent, q).descriptors[0].cpu().numpy())
+    return np.mean(out, axis=0)
+
+
+def _so3_exp(w: torch.Tensor) -> torch.Tensor:
+    """Rodrigues: axis-angle (M, 3) -> rotation matrices (M, 3, 3), smooth at 0."""
+    theta2 = (w * w).sum(-1, keepdim=True)
+    theta = torch.sqrt(theta2 + 1e-12)
+    small = theta2 < 1e-8
+    a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
+    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / (theta2 + 1e-12))
+    zero = torch.zeros_like(w[:, 0])
+    K = torch.stack([zero, -w[:, 2], w[:, 1], w[:, 2], zero, -w[:, 0], -w[:, 1], w[:, 0], zero], -1).view(-1, 3, 3)
+    eye = torch.eye(3, dtype=w.dtype, device=w.device).expand_as(K)
+    return eye + a[..., None] * K + b[..., None] * (K @ K)
+
+
+@contextlib.contextmanager
+def _frozen(model: torch.nn.Module):
+    """No weight gradients inside (restores each parameter's flag afterwards)."""
+    flags = [p.requires_grad for p in model.parameters()]
+    model.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p, flag in zip(model.parameters(), flags):
+            p.requires_grad_(flag)
+
+
+def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
+    """Energy per pose of (..., Q, D) descriptors against the (Q, D) target. Descriptors are unit
+    vectors (both networks and the grid field normalise them), and for ``cos`` the caller passes
+    unit target rows (``_optimise`` normalises them once), so the cosine is a dot product."""
+    if kind == "l1":
+        return (desc - target).abs().mean(dim=(-1, -2))
+    return -(desc * target).sum(-1).mean(-1)
+
+
+def _posed(q: torch.Tensor, R: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+    """Query points (Q, 3) under each pose: (M, Q, 3)."""
+    return q @ R.transpose(1, 2) + p[:, None, :]
+
+
+def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25):
+    """Adam on (w, p). Stops early once no initialisation has lowered its best energy by more
+    than ``tolerance`` over the last ``patience`` steps."""
+    w = w.clone().requires_grad_(True)
+    p = p.clone().requires_grad_(True)
+    opt = torch.optim.Adam([w, p], lr=lr)
+    best_history: list[torch.Tensor] = []
+    best = None
+    steps = 0
+    for steps in range(1, iterations + 1):
+        energy = _energies(field_fn(_posed(q_centred, _so3_exp(w) @ R0, p)), target, kind)
+        opt.zero_grad(set_to_none=True)
+        energy.sum().backward()
+        opt.step()
+        e = energy.detach()
+        best = e if best is None else torch.minimum(best, e)
+        best_history.append(best)
+        if len(best_history) > patience:
+            if (best_history[0] - best).max() < tolerance:
+                break
+            best_history.pop(0)
+    R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind)
+    return w.detach(), p.detach(), R, energy, steps
+
+
+@torch.no_grad()
+def _pose_energies(field_fn, q_centred, R0, w, p, target, kind):
+    R = _so3_exp(w) @ R0
+    return R, _energies(field_fn(_posed(q_centred, R, p)), target, kind)
+
+
+@torch.no_grad()
+def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep: int, n_points: int,
+                   rng: np.random.Generator, batch: int = 500):
+    """Score many random poses with a subset of the query points (no gradients) and keep the
+    ``keep`` lowest-energy ones as the optimiser's starts."""
+    pick = torch.as_tensor(rng.choice(len(q_centred), size=min(n_points, len(q_centred)), replace=False),
+                           device=q_centred.device)
+    q, t = q_centred[pick], target[pick]
+    energies = []
+    for i in range(0, len(rotations), batch):
+        R, p = rotations[i:i + batch], positions[i:i + batch]
+        energies.append(_energies(field_fn(_posed(q, R, p)), t, kind))
+    order = torch.argsort(torch.cat(energies))[:keep]
+    return rotations[order], positions[order]
+
+
+def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
+                        config: PoseOptimizerConfig | None = None) -> PoseResult:
+    """Pose of the query frame on ``cloud_world`` that best matches ``target`` descriptors."""
+    with _frozen(model):
+        return _optimise(model, cloud_world, query_points, target, (config or PoseOptimizerConfig()).validate())
+
+
+def _target_tensor(target, query_points: np.ndarray, cfg: PoseOptimizerConfig, f32: dict) -> torch.Tensor:
+    """The demo descriptors as a tensor, rows made unit for the cosine energy."""
+    target_np = np.asarray(target, dtype=np.float64)
+    if target_np.shape[0] != len(query_points):
+        raise ParameterError(f"target has {target_np.shape[0]} descriptors for {len(query_points)} query points")
+    target_t = torch.as_tensor(target_np, **f32)
+    return F.normalize(target_t, dim=-1) if cfg.energy == "cos" else target_t
+
+
+@torch.no_grad()
+def _encode(model, cloud: np.ndarray, cfg: PoseOptimizerConfig, rng: np.random.Generator, f32: dict):
+    """The latent of ``cfg.cloud_points`` points of the cloud, drawn with ``rng`` (its first use
+    in ``_optimise``, so a fresh rng of the same seed reproduces the optimiser's latent)."""
+    return model.encode(torch.as_tensor(_subsample(cloud, cfg.cloud_points, rng), **f32)[None])
+
+
+@torch.no_grad()
+def query_pose_energies(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
+                        T_world_query: np.ndarray, config: PoseOptimizerConfig | None = None) -> np.ndarray:
+    """The true network's energy (the ``config``'s kind) of the query set placed at each pose
+    ``T_world_query`` (K, 4, 4) on ``cloud_world``, the cloud encoded exactly as
+    ``optimise_query_pose`` encodes it with the same config. Comparing the energy of a known
+    good pose with that of the optimiser's answer tells a search failure (the good pose scores
+    lower) from a descriptor failure (it does not)."""
+    cfg = (config or PoseOptimizerConfig()).validate()
+    cloud = _check_cloud(cloud_world, "cloud_world")
+    poses = np.asarray(T_world_query, dtype=np.float64).reshape(-1, 4, 4)
+    query_points = np.asarray(query_points, dtype=np.float64)
+    f32 = dict(dtype=torch.float32, device=_device(model))
+    target_t = _target_tensor(target, query_points, cfg, f32)
+    latent = _encode(model, cloud, cfg, np.random.default_rng(cfg.seed), f32)
+    X = torch.as_tensor(np.einsum("kij,qj->kqi", poses[:, :3, :3], query_points) + poses[:, None, :3, 3], **f32)
+    desc = model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
+    return _energies(desc, target_t, cfg.energy).cpu().numpy().astype(np.float64)
+
+
+def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig) -> PoseResult:
+    t0 = time.perf_counter()
+    cloud = _check_cloud(cloud_world, "cloud_world")
+    query_points = np.asarray(query_points, dtype=np.float64)
+    rng = np.random.default_rng(cfg.seed)
+    device = _device(model)
+    f32 = dict(dtype=torch.float32, device=device)
+    target_t = _target_tensor(target, query_points, cfg, f32)
+
+    latent = _encode(model, cloud, cfg, rng, f32)
+    centre = cloud.mean(axis=0)
+    c_q = query_points.mean(axis=0)
+    q_centred = torch.as_tensor(query_points - c_q, **f32)
+
+    n_starts = max(cfg.n_init, cfg.coarse_candidates)
+    R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(n_starts)]), **f32)
+    offsets = np.zeros((n_starts, 3))
+    if cfg.random_translation:
+        offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(n_starts, 3))
+    p0 = torch.as_tensor(centre + offsets, **f32)
+
+    def network_field(X: torch.Tensor) -> torch.Tensor:
+        return model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
+
+    if cfg.field == "network":
+        field_fn = network_field
+    else:
+        reach = float(np.linalg.norm(query_points - c_q, axis=1).max())
+        lo = cloud.min(axis=0) - reach - cfg.cache_margin_m
+        hi = cloud.max(axis=0) + reach + cfg.cache_margin_m
+        field_fn = GridField(model, latent, lo, hi, cfg.cache_resolution, band_m=cfg.cache_band_m or None,
+                             cloud_world=cloud)
+    if n_starts > cfg.n_init:
+        R0, p0 = _coarse_starts(field_fn, q_centred, target_t, cfg.energy, R0, p0, cfg.n_init, cfg.coarse_points, rng)
+    w0 = torch.zeros((cfg.n_init, 3), **f32)
+    loop = slice(None)
+    if 0 < cfg.loop_points < len(q_centred):
+        loop = torch.as_tensor(rng.choice(len(q_centred), size=cfg.loop_points, replace=False), device=device)
+    w, p, R, energy, steps = _run(field_fn, q_centred[loop], R0, w0, p0, target_t[loop], cfg.energy,
+                                  cfg.iterations, cfg.lr, cfg.tolerance)
+    if isinstance(loop, torch.Tensor):
+        R, energy = _pose_energies(field_fn, q_centred, R0, w, p, target_t, cfg.energy)
+    if cfg.field == "cached":
+        k = min(cfg.refine_top_k, cfg.n_init)
+        if k > 0 and cfg.refine_iterations > 0:
+            top = torch.argsort(energy)[:k]
+            w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred, R0[top], w[top], p[top], target_t, cfg.energy,
+                                         cfg.refine_iterations, cfg.lr * 0.5, cfg.tolerance)
+            # Unrefined candidates rank after the refined ones (their energy is only approximate).
+            rest = torch.argsort(energy)[k:]
+            R = torch.cat([R_r, R[rest]])
+            p = torch.cat([p_r, p[rest]])
+            energy = torch.cat([e_r, energy[rest] + (e_r.max() - energy[rest].min()).clamp_min(0) + 1e-6])
+
+    order = torch.argsort(energy).cpu().numpy()
+    R_np = R.cpu().numpy().astype(np.float64)
+    p_np = p.cpu().numpy().astype(np.float64)
+    candidates = np.stack([make_T(R_np[i], p_np[i] - R_np[i] @ c_q) for i in order])
+    for T in candidates:  # re-orthonormalise float32 rotations
+        u, _, vt = np.linalg.svd(T[:3, :3])
+        T[:3, :3] = u @ vt
+    energies = energy.cpu().numpy().astype(np.float64)[order]
+    return PoseResult(candidates[0], float(energies[0]), candidates, energies, int(steps), time.perf_counter() - t0)
