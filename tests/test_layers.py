@@ -155,10 +155,11 @@ def test_a_package_keeps_its_modules_private():
     assert not public, f"modules not named _*: {public}; rename them and list their public names in __init__"
 
 
-@pytest.mark.parametrize("module", sorted(m for m in MODULES if m.split(".")[0] == "studio"))
-def test_the_studio_uses_only_the_packages_public_names(module):
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if _unit(m) in COMPOSITION_ROOTS))
+def test_the_composition_roots_use_only_the_packages_public_names(module):
     path = MODULES[module]
     private = [f"{path.relative_to(ROOT)}:{node.lineno} imports {target}"
                for node, target in _imports(ast.parse(path.read_text()), module, path.name == "__init__.py")
-               if target.startswith("lndf.") and any(part.startswith("_") for part in target.split(".")[2:3])]
+               if target.startswith("lndf.") and _unit(target) != _unit(module)
+               and any(part.startswith("_") for part in target.split(".")[2:3])]
     assert not private, "import the package instead (add the name to its __init__ list):\n" + "\n".join(private)

@@ -9,7 +9,7 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
-from lndf.evaluation._config import BackendConfig, GenerateConfig
+from lndf.evaluation import BackendConfig, GenerateConfig
 
 
 @dataclass
@@ -182,8 +182,7 @@ class Generate:
         self.config.validate()  # before the library loads and a cluster starts
         self.run_on.validate()
         # lazy: generation loads the simulator and the networks; `lndf --help` must not
-        from lndf.evaluation._generate import generate_dataset
-        from lndf.evaluation._runner import open_backend
+        from lndf.evaluation import generate_dataset, open_backend
 
         with open_backend(self.run_on.backend, self.run_on.address) as backend:
             report = generate_dataset(self.config, backend=backend)

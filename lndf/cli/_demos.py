@@ -9,7 +9,7 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
-from lndf.dataset._shipped import ShipConfig
+from lndf.dataset import ShipConfig
 from lndf.tasks import PoseKind, TaskName
 
 
@@ -49,9 +49,8 @@ class Oracle:
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
-        from lndf.dataset import export_demos
-        from lndf.dataset._errors import DatasetError
-        from lndf.demos._generate import generate_oracle_demos
+        from lndf.dataset import DatasetError, export_demos
+        from lndf.demos import generate_oracle_demos
 
         if self.out.exists() and not self.overwrite:
             raise DatasetError(f"{self.out} already exists; choose another --out or pass --overwrite")
@@ -93,7 +92,7 @@ class Ship(ShipConfig):
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
-        from lndf.dataset._export import write_shipped
+        from lndf.dataset import write_shipped
 
         for task, r in write_shipped(self).items():
             print(f"{task}: {r['episodes']} demos, {r['frames']} frames, {r['size_mb']} MB in {r['seconds']} s "

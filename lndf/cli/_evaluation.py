@@ -9,7 +9,7 @@ from typing import Annotated, Union
 
 import tyro
 
-from lndf.evaluation._config import BackendConfig, EvalConfig, SuiteConfig
+from lndf.evaluation import BackendConfig, EvalConfig, SuiteConfig
 
 Flat = tyro.conf.OmitArgPrefixes
 
@@ -26,7 +26,7 @@ class Column:
         self.config.validate()  # before the library loads and a cluster starts
         self.run_on.validate()
         # lazy: the runner loads the simulator and the networks; `lndf --help` must not
-        from lndf.evaluation._runner import evaluate, open_backend
+        from lndf.evaluation import evaluate, open_backend
 
         with open_backend(self.run_on.backend, self.run_on.address) as backend:
             summary = evaluate(self.config, backend=backend)
@@ -46,7 +46,7 @@ class Suite:
         self.config.validate()  # before the library loads and a cluster starts
         self.run_on.validate()
         # lazy: the runner loads the simulator and the networks; `lndf --help` must not
-        from lndf.evaluation._runner import evaluate_suite, open_backend
+        from lndf.evaluation import evaluate_suite, open_backend
 
         if self.config.report_only:
             table, _ = evaluate_suite(self.config)

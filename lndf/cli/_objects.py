@@ -13,7 +13,7 @@ from typing import Annotated, Literal, Union
 
 import tyro
 
-from lndf.objects._formats import Units, UpAxis
+from lndf.objects import Units, UpAxis
 from lndf.tasks import Category
 
 
@@ -48,7 +48,7 @@ class Generate:
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
-        from lndf.objects._sets import generate_set
+        from lndf.objects import generate_set
 
         t0 = time.perf_counter()
         objects = generate_set(self.category, self.count, self.seed, self.split, self.out,
@@ -92,17 +92,10 @@ class AddHandle:
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
-        from lndf.objects._handles import HandleSpec, attach_handle
-        from lndf.objects._io import (
-            WRITE_FORMATS,
-            ImportOptions,
-            _check_path,
-            import_mesh,
-            require_watertight,
-            save_mesh,
-        )
+        from lndf.objects import HandleSpec, attach_handle
+        from lndf.objects import ImportOptions, check_writable_path, import_mesh, require_watertight, save_mesh
 
-        _check_path(self.output, WRITE_FORMATS, "writable formats are")
+        check_writable_path(self.output)
         mesh, report = import_mesh(self.input, ImportOptions(units=self.units, up=self.up))
         require_watertight(mesh, str(self.input))  # import closes anything that is an object
         spec = HandleSpec(self.height_frac, self.azimuth_deg, self.span_m, self.reach_m, self.tube_radius_m, self.shape, self.tilt)
@@ -129,7 +122,7 @@ class Info:
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
-        from lndf.objects._io import ImportOptions, import_mesh, read_mesh_file
+        from lndf.objects import ImportOptions, import_mesh, read_mesh_file
 
         raw, parts = read_mesh_file(self.file)
         raw_stats = {"extents_file_units": [round(float(e), 6) for e in raw.extents], "faces": int(len(raw.faces)),
@@ -168,9 +161,8 @@ class Decompose:
 
         # lazy: the library loads when the command runs, so `lndf --help` stays light
         from lndf.errors import ParameterError
-        from lndf.objects._decompose import CoacdParams, decompose_many, revolved_convex_parts
-        from lndf.objects._io import ImportOptions, import_mesh
-        from lndf.objects._sets import ObjectSet
+        from lndf.objects import CoacdParams, ImportOptions, decompose_many, import_mesh, revolved_convex_parts
+        from lndf.objects import ObjectSet
 
         params = CoacdParams(threshold=self.threshold)
         params.validate()
@@ -233,9 +225,7 @@ class Demo:
         # lazy: the library loads when the command runs, so `lndf --help` stays light
         import numpy as np
 
-        from lndf.objects._handles import HandleSpec, attach_handle
-        from lndf.objects._io import save_mesh
-        from lndf.objects._sets import generate_set
+        from lndf.objects import HandleSpec, attach_handle, generate_set, save_mesh
         from lndf.tasks import CATEGORIES
 
         rows = []

@@ -9,7 +9,7 @@ from typing import Annotated, Union
 import tyro
 
 from lndf.tasks import FieldMethod
-from lndf.training._configs import CONFIG_NAMES, MODELS, HealthConfig, TrainConfig, get_config
+from lndf.training import CONFIG_NAMES, MODELS, HealthConfig, TrainConfig, get_config
 
 PRESET_DESCRIPTIONS = {"cpu": "our CPU recipe (under an hour on 2 cores)", "paper": "the reference recipe (for a GPU)"}
 MODEL_DESCRIPTIONS = {"lndf": "L-NDF (the paper's network)", "ndf": "NDF (the baseline)",
@@ -40,7 +40,7 @@ class TrainCommand:
 
         import torch
 
-        from lndf.training._trainer import train
+        from lndf.training import train
 
         cfg = self.config.validate()
         if self.threads:
@@ -78,8 +78,7 @@ class ModelEvalCommand:
         import json
 
         from lndf.model import load_model
-        from lndf.training._metrics import evaluate_model, format_metrics
-        from lndf.training._trainer import resolve_device
+        from lndf.training import evaluate_model, format_metrics, resolve_device
 
         cfg = self.health.validate()
         device = resolve_device(self.device)

@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from lndf.objects._formats import Units, UpAxis
+from lndf.objects import Units, UpAxis
 from lndf.tasks import MethodName, TaskName
 
 
@@ -44,14 +44,11 @@ class Transfer:
         import torch
 
         from lndf import _cpu
-        from lndf.objects._io import ImportOptions, import_mesh, require_watertight
-        from lndf.sim._cameras import DEFAULT_FOCUS_WORLD, reference_cameras
-        from lndf.sim._checks import grasp_check, place_check
-        from lndf.sim._scene import Scene, SceneConfig, SimObject
+        from lndf.objects import ImportOptions, import_mesh, require_watertight
+        from lndf.sim import DEFAULT_FOCUS_WORLD, grasp_check, place_check, reference_cameras
+        from lndf.sim import Scene, SceneConfig, SimObject
         from lndf.tasks import get_task
-        from lndf.transfer._clearance import ClearanceConfig
-        from lndf.transfer._factory import WORKER_TORCH_THREADS, load_task_demos
-        from lndf.transfer._transfer import Transferer
+        from lndf.transfer import ClearanceConfig, Transferer, WORKER_TORCH_THREADS, load_task_demos
 
         torch.set_num_threads(WORKER_TORCH_THREADS)  # as an evaluation worker: the same bits on any CPU
         task = get_task(self.task)

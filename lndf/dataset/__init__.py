@@ -15,6 +15,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "_errors": ("DatasetError", "DatasetVersionError", "FeatureMismatchError", "HubError", "NotADatasetError",
         "SideTableError",),
     "_export": ("append_demos", "episode_uid", "export_demos", "write_shipped",),
+    "_shipped": ("SHIPPED_DIR", "ShipConfig", "shipped_demo_dir", "shipped_repo_id",),
     "_hub": ("download_dataset", "push_dataset",),
     "_load": ("attach_side_table", "dataset_info", "load_demos", "object_mesh_path",),
 })

@@ -8,7 +8,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "_families": ("CATEGORIES", "ProceduralObject", "make_object",),
     "_handles": ("HandleGeometry", "HandleSpec", "attach_handle",),
     "_formats": ("READ_FORMATS", "UpAxis", "Units", "WRITE_FORMATS", "mesh_files"),
-    "_io": ("ImportOptions", "ImportReport", "import_mesh", "read_mesh_file", "require_watertight", "save_mesh",),
+    "_io": ("ImportOptions", "ImportReport", "check_writable_path", "import_mesh", "read_mesh_file", "require_watertight", "save_mesh",),
     "_ref": ("ObjectRef",),
     "_sets": ("ObjectEntry", "ObjectSet", "generate_set", "split_seeds",),
 })

@@ -110,6 +110,12 @@ def _check_path(path: Path, formats: tuple[str, ...], verb: str) -> None:
         raise MeshError(f"{path}: unsupported format {path.suffix or '(none)'!r}; {verb} {', '.join(formats)}")
 
 
+def check_writable_path(path: str | os.PathLike) -> None:
+    """Raise ``MeshError`` naming ``path`` if ``save_mesh`` cannot write its format (check
+    before the work that makes the mesh)."""
+    _check_path(Path(path), WRITE_FORMATS, "writable formats are")
+
+
 def read_mesh_file(path: str | os.PathLike) -> tuple[trimesh.Trimesh, int]:
     """Load a mesh file as one Trimesh (scene parts merged with their transforms) and the
     number of parts it had. Raises ``MeshError`` naming the file for anything unusable."""
@@ -474,7 +480,7 @@ def require_watertight(mesh: trimesh.Trimesh, name: str) -> None:
 def save_mesh(mesh: trimesh.Trimesh, path: str | os.PathLike) -> Path:
     """Write ``mesh`` atomically (temp file, then rename); the format follows the suffix."""
     path = Path(path)
-    _check_path(path, WRITE_FORMATS, "writable formats are")
+    check_writable_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
