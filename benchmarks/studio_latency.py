@@ -229,7 +229,7 @@ def author(task_name: str, demos: int, seeds: range) -> dict:
                     break
                 tried += 1
                 load(seed)
-                click("Suggest from demos (L-NDF)")
+                click("Suggest from demos (E-L-NDF)")
                 text = wait_note(f"Suggestion on {task.demo_category}-{seed}")
                 if "Grasp holds" not in text or (task.has_place and "Placement holds" not in text):
                     continue

@@ -12,7 +12,7 @@ from typing import Literal, get_args
 
 from lndf.errors import ParameterError
 
-__all__ = ["CATEGORIES", "Category", "FIELD_METHODS", "FieldMethod", "METHODS", "MethodName", "POSE_KINDS", "PoseKind", "Task",
+__all__ = ["CATEGORIES", "Category", "DEFAULT_METHOD", "FIELD_METHODS", "FieldMethod", "METHODS", "MethodName", "POSE_KINDS", "PoseKind", "Task",
            "TASKS", "TASK_NAMES", "TaskName", "TRAIN_CATEGORIES", "get_task"]
 
 TaskName = Literal["mug_rack", "bowl_shelf", "bottle_shelf", "handle_grasp"]
@@ -32,6 +32,9 @@ FieldMethod = Literal["lndf", "ndf", "elndf"]
 """The methods that read a descriptor field (a network checkpoint, whose model kind has the same
 name); Geom registers point clouds."""
 FIELD_METHODS: tuple[str, ...] = get_args(FieldMethod)
+DEFAULT_METHOD: FieldMethod = "elndf"
+"""The method (and network) used wherever none is named: E-L-NDF, chosen over L-NDF on validation
+objects (docs/model.md, the design study); L-NDF, NDF and Geom stay available by name."""
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ LNDF=${LNDF:-.venv/bin/lndf}
 OUT=${OUT:-runs/table1}
 RECORDS=${RECORDS:-docs/table1/records}
 TRIALS=${TRIALS:-50}
-read -r -a methods <<<"${METHODS:-lndf geom ndf}"
+read -r -a methods <<<"${METHODS:-elndf lndf geom ndf}"
 read -r -a poses <<<"${POSES:-upright arbitrary}"
 
 # Copy each column's records from $1 to $2 where $2 has fewer finished trials (or none).

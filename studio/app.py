@@ -28,14 +28,24 @@ from lndf.dataset import export_demos, push_dataset
 from lndf.demos import build_demo
 from lndf.errors import LndfError, ParameterError
 from lndf.geometry import check_rigid, invert_T, make_T, matrix_from_quat_wxyz, quat_wxyz_from_matrix
-from lndf.objects import HandleSpec
-from lndf.objects import ObjectRef
-from lndf.sim import DEFAULT_FOCUS_WORLD, reference_cameras
-from lndf.sim import describe_outcome, grasp_check, place_check, start_penetration
-from lndf.sim import MAX_OPENING_M
-from lndf.sim import SHELF_PLATE_CENTRE_WORLD, T_WORLD_RACK, Scene, SceneConfig, SimObject
-from lndf.sim import simulate_trajectory
-from lndf.tasks import CATEGORIES, get_task
+from lndf.evaluation import METHOD_LABELS
+from lndf.objects import HandleSpec, ObjectRef
+from lndf.sim import (
+    DEFAULT_FOCUS_WORLD,
+    MAX_OPENING_M,
+    SHELF_PLATE_CENTRE_WORLD,
+    T_WORLD_RACK,
+    Scene,
+    SceneConfig,
+    SimObject,
+    describe_outcome,
+    grasp_check,
+    place_check,
+    reference_cameras,
+    simulate_trajectory,
+    start_penetration,
+)
+from lndf.tasks import CATEGORIES, DEFAULT_METHOD, get_task
 from studio._scene_view import MujocoSceneView
 from studio._session import MAX_UPLOAD_BYTES, ObjectChoice, Session, SessionError
 from studio._upload_limit import refuse_oversize_uploads
@@ -47,6 +57,8 @@ DEMO_TARGET = (5, 10)
 COLLISION_RGB = (230, 40, 40)
 GHOST_RGB = (90, 160, 230)
 TOOLS_LABEL = "Show mesh, export and preview tools"
+SUGGEST_LABEL = f"Suggest from demos ({METHOD_LABELS[DEFAULT_METHOD]})"
+PREVIEW_LABEL = f"Transfer demos ({METHOD_LABELS[DEFAULT_METHOD]})"
 MOVE_MERGE_S = 0.6
 """Pose updates of one kind closer together than this are one move for Undo move (a gizmo drag
 sends a dozen)."""
@@ -546,7 +558,7 @@ class Studio:
         cameras = "all" if self.config.export_video else ()
         return Path(export_demos(demos, out, repo_id=repo_id, cameras=cameras, overwrite=True))
 
-    def suggest(self, method: str = "lndf", progress=None) -> dict:
+    def suggest(self, method: str = DEFAULT_METHOD, progress=None) -> dict:
         """Propose the grasp (and the placement) on the object in the scene from the demos already
         recorded in the session (before the first, the task's shipped demos), with the transfer
         the evaluation uses, and test both in simulation: the user accepts (Record) or adjusts
@@ -595,7 +607,7 @@ class Studio:
             self._transfer_cache = (key, Transferer(self.task.name, demos, method=method), source)
         return self._transfer_cache[1], self._transfer_cache[2]
 
-    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = "lndf",
+    def transfer_preview(self, category: str, seed: int, scale: float = 1.0, method: str = DEFAULT_METHOD,
                          progress=None) -> dict:
         """Load a new object and ``suggest`` the grasp and placement on it (from the session's
         demos, or the task's shipped ones before the first is recorded). ``progress(fraction,
@@ -780,7 +792,7 @@ class Studio:
             self._button("Redo move", lambda client: self._set_status(f"redid the {self.redo_move() or 'nothing'} move"))
         with gui.add_folder("Grasp"):
             self._button("Test grasp", self._gui_test_grasp)
-            self._button("Suggest from demos (L-NDF)", self._gui_suggest,
+            self._button(SUGGEST_LABEL, self._gui_suggest,
                          hint="the grasp and placement the demos give on this object (the session's, "
                               "else the task's shipped ones), to accept or adjust")
         if self.task.has_place:
@@ -860,7 +872,7 @@ class Studio:
             with gui.add_folder("Transfer preview"):
                 g["preview_category"] = gui.add_dropdown("New object class", CATEGORIES, initial_value="bowl_handle")
                 g["preview_seed"] = gui.add_number("New object seed", initial_value=1_000_100, min=0, step=1)
-                self._button("Transfer demos (L-NDF)", self._gui_preview)
+                self._button(PREVIEW_LABEL, self._gui_preview)
         self._sync_object_panel()
 
     def _upload_refused(self, client, filename: str, size_bytes: int) -> None:

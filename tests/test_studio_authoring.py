@@ -135,7 +135,7 @@ def test_check_outcomes_are_sentences_with_the_amount():
 
 
 def test_suggest_proposes_the_grasp_and_placement_the_demos_give(tmp_path, server, monkeypatch):
-    """Suggest transfers demos (L-NDF) to the object in the scene, moves the gripper and the
+    """Suggest transfers demos (E-L-NDF) to the object in the scene, moves the gripper and the
     placement there and tests both: before the first demo the task's shipped demos propose it,
     after it the session's own. The demos are encoded once and again only when the recorded ones
     change."""

@@ -450,7 +450,7 @@ def test_the_less_frequent_tools_are_added_once_on_demand(tmp_path, server):
         t.join()
     assert TOOLS_LABEL not in labels()
     assert [labels().count(x) for x in ("Upload mesh", "Attach handle", "Export LeRobot dataset",
-                                        "Transfer demos (L-NDF)")] == [1, 1, 1, 1]
+                                        "Transfer demos (E-L-NDF)")] == [1, 1, 1, 1]
     studio.show_tools()
     assert labels().count("Upload mesh") == 1
     studio.close()

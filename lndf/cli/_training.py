@@ -8,7 +8,7 @@ from typing import Annotated, Union
 
 import tyro
 
-from lndf.tasks import FieldMethod
+from lndf.tasks import DEFAULT_METHOD, FieldMethod
 from lndf.training import CONFIG_NAMES, MODELS, HealthConfig, TrainConfig, get_config
 
 PRESET_DESCRIPTIONS = {"cpu": "our CPU recipe (under an hour on 2 cores)", "paper": "the reference recipe (for a GPU)"}
@@ -68,7 +68,7 @@ class ModelEvalCommand:
 
     checkpoint: Path | None = None
     """Checkpoint to evaluate (default: the shipped default of --kind)."""
-    kind: FieldMethod = "lndf"
+    kind: FieldMethod = DEFAULT_METHOD
     """Which shipped default to use when --checkpoint is not given."""
     health: Annotated[HealthConfig, tyro.conf.arg(name="")] = field(default_factory=HealthConfig)
     device: str = "auto"
@@ -95,7 +95,7 @@ class ModelInfoCommand:
 
     checkpoint: Path | None = None
     """Checkpoint to describe (default: the shipped default of --kind)."""
-    kind: FieldMethod = "lndf"
+    kind: FieldMethod = DEFAULT_METHOD
     """Which shipped default to use when --checkpoint is not given."""
 
     def run(self) -> int:

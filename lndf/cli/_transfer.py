@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lndf.objects import Units, UpAxis
-from lndf.tasks import MethodName, TaskName
+from lndf.tasks import DEFAULT_METHOD, MethodName, TaskName
 
 
 @dataclass
@@ -26,7 +26,7 @@ class Transfer:
     output's "import" says which axis was used and why)."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
-    method: MethodName = "lndf"
+    method: MethodName = DEFAULT_METHOD
     """Transfer method."""
     checkpoint: Path | None = None
     """Network checkpoint; default: the shipped one."""

@@ -14,7 +14,7 @@ import tyro
 from lndf.errors import ParameterError
 from lndf.evaluation._paper import COLUMNS
 from lndf.objects._formats import mesh_files
-from lndf.tasks import CATEGORIES, METHODS, POSE_KINDS, Category, MethodName, PoseKind, TaskName, get_task
+from lndf.tasks import CATEGORIES, DEFAULT_METHOD, METHODS, POSE_KINDS, Category, MethodName, PoseKind, TaskName, get_task
 
 __all__ = ["BackendConfig", "EvalConfig", "GenerateConfig", "SuiteConfig"]
 
@@ -51,7 +51,7 @@ class EvalConfig:
     """Task whose demos are transferred."""
     out: Path
     """Output folder; a rerun skips the trials it holds."""
-    method: MethodName = "lndf"
+    method: MethodName = DEFAULT_METHOD
     """Transfer method."""
     pose: PoseKind = "upright"
     """Initial pose of the test objects."""
@@ -92,7 +92,7 @@ class SuiteConfig:
 
     out: Path
     """Output folder: one column folder per pose/method/task__class; a rerun resumes."""
-    methods: tuple[MethodName, ...] = ("lndf", "ndf", "geom")
+    methods: tuple[MethodName, ...] = ("elndf", "lndf", "ndf", "geom")
     """Methods to run."""
     poses: tuple[PoseKind, ...] = ("upright", "arbitrary")
     """Pose kinds to run."""
@@ -147,7 +147,7 @@ class GenerateConfig:
     dataset ships each mesh it used."""
     demos: Path | None = None
     """Demos (a LeRobot dataset); default: the task's oracle demos."""
-    method: MethodName = "lndf"
+    method: MethodName = DEFAULT_METHOD
     """Transfer method."""
     pose: PoseKind = "upright"
     """Initial pose of the new objects."""

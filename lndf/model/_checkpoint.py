@@ -18,6 +18,7 @@ from lndf.model._configs import ELNDFConfig, LNDFConfig, NDFConfig
 from lndf.model._elndf_net import ELNDFNet
 from lndf.model._lndf_net import LNDFNet
 from lndf.model._ndf_net import NDFNet
+from lndf.tasks import DEFAULT_METHOD
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -60,7 +61,7 @@ def build_model(kind: str, config: dict[str, Any] | LNDFConfig | NDFConfig | ELN
     return net_cls(config_cls(**config))
 
 
-def default_checkpoint_path(kind: str = "lndf") -> Path:
+def default_checkpoint_path(kind: str = DEFAULT_METHOD) -> Path:
     """Path of the shipped default checkpoint for ``kind``."""
     if kind not in MODEL_KINDS:
         raise CheckpointError(f"unknown model kind {kind!r}; choose one of {', '.join(MODEL_KINDS)}")
@@ -111,7 +112,7 @@ def read_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     return payload
 
 
-def load_model(path: str | os.PathLike | None = None, *, kind: str = "lndf",
+def load_model(path: str | os.PathLike | None = None, *, kind: str = DEFAULT_METHOD,
                device: str | torch.device = "cpu") -> nn.Module:
     """The network stored at ``path`` (default: the shipped checkpoint of ``kind``), in eval
     mode on ``device``."""

@@ -17,7 +17,7 @@ import numpy as np
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, transform_points
 from lndf.model import load_model
-from lndf.tasks import FIELD_METHODS, METHODS, MethodName, get_task
+from lndf.tasks import DEFAULT_METHOD, FIELD_METHODS, METHODS, MethodName, get_task
 from lndf.transfer._clearance import Clearance, ClearanceConfig, clear_grasp, clear_place
 from lndf.transfer._geom import GeomConfig, GeomResult, prepare, register_to_demos
 from lndf.transfer._optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
@@ -112,7 +112,7 @@ class Transferer:
     or the table, or the object into the fixture, is moved the shortest distance out of it
     (``lndf.transfer._clearance``)."""
 
-    def __init__(self, task: str, demos: Sequence, method: MethodName = "lndf", model=None, *,
+    def __init__(self, task: str, demos: Sequence, method: MethodName = DEFAULT_METHOD, model=None, *,
                  n_query: int | None = None, seed: int = 0, optimizer_overrides: dict | None = None,
                  geom_config: GeomConfig | None = None, clearance: ClearanceConfig | None = None):
         spec = get_task(task)
