@@ -44,11 +44,15 @@ SETTINGS = {
     "band_4cm": dict(cache_band_m=0.04),
     "res_40": dict(cache_resolution=40),
     "res_32": dict(cache_resolution=32),
+    "pca_16": dict(cache_components=16),
+    "pca_32": dict(cache_components=32),
+    "pca_48": dict(cache_components=48),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults;
 ``method_default``, the ``band_*`` and the ``res_*`` ones change the method's own settings
 (``optimizer_config_for``): the bands evaluate the cached field only within that distance of
-the cloud, the ``res_*`` ones sample it on a coarser grid (vertices a side; the default 56)."""
+the cloud, the ``res_*`` ones sample it on a coarser grid (vertices a side; the default 56), the
+``pca_*`` ones search on the cached descriptors' first principal components."""
 
 
 SettingName = Literal[tuple(SETTINGS)]  # type: ignore[valid-type]

@@ -100,3 +100,21 @@ def test_a_banded_grid_evaluates_near_the_cloud_and_copies_the_nearest_vertex_el
         gap = np.linalg.norm(vertices[inner] - vertices[v], axis=1)
         nearest = inner[np.isclose(gap, gap.min())]  # ties: any of them will do
         assert (full.values[torch.from_numpy(nearest)] == banded.values[v]).all(dim=1).any()
+
+
+def test_a_projected_field_keeps_the_cosines_it_can_and_its_leading_subspace():
+    class Latent:
+        centre_m = torch.zeros(1, 3)
+
+    field = GridField(_LinearField(), Latent(), np.full(3, -0.1), np.full(3, 0.1), 17)
+    pts = (torch.rand(300, 3, generator=torch.Generator().manual_seed(2)) - 0.5) * 0.18
+    target = F.normalize(torch.randn(300, 4, generator=torch.Generator().manual_seed(3)), dim=-1)
+    full, basis = field.projected(4)  # all directions: a rotation, so every cosine is kept
+    assert torch.allclose(basis.T @ basis, torch.eye(4), atol=1e-5)
+    assert torch.allclose((full(pts) * F.normalize(target @ basis, dim=-1)).sum(-1), (field(pts) * target).sum(-1),
+                          atol=1e-5)
+    two, basis2 = field.projected(2)
+    assert two(pts).shape == (300, 2) and torch.allclose(two(pts).norm(dim=-1), torch.ones(300), atol=1e-5)
+    kept = (field.values @ basis2).norm(dim=-1) / field.values.norm(dim=-1)
+    other = torch.linalg.qr(torch.randn(4, 2, generator=torch.Generator().manual_seed(4)))[0]
+    assert kept.pow(2).mean() >= (field.values @ other).norm(dim=-1).div(field.values.norm(dim=-1)).pow(2).mean()

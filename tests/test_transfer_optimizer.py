@@ -61,9 +61,10 @@ class KeypointField(torch.nn.Module):
         return FieldOutput(torch.zeros(points.shape[:-1]), desc.view(*points.shape[:-1], self.k))
 
 
-@pytest.mark.parametrize("field,coarse,iterations,loop_points",
-                         [("cached", 0, 200, 0), ("network", 0, 200, 0), ("cached", 1000, 80, 0), ("cached", 1000, 80, 100)])
-def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, iterations, loop_points):
+@pytest.mark.parametrize("field,coarse,iterations,loop_points,components",
+                         [("cached", 0, 200, 0, 0), ("network", 0, 200, 0, 0), ("cached", 1000, 80, 0, 0),
+                          ("cached", 1000, 80, 100, 0), ("cached", 1000, 80, 100, 8)])
+def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, iterations, loop_points, components):
     obj, cloud = mug_cloud
     model = KeypointField()
     queries = grasp_query_set("mug_rack", 300, seed=0).points
@@ -74,7 +75,8 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
     T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
     cfg = PoseOptimizerConfig(n_init=12, iterations=iterations, lr=0.02, field=field, energy="cos", cloud_points=len(cloud),
-                              seed=0, refine_iterations=60, coarse_candidates=coarse, loop_points=loop_points)
+                              seed=0, refine_iterations=60, coarse_candidates=coarse, loop_points=loop_points,
+                              cache_components=components)
     result = optimise_query_pose(model, transform_points(T_move, cloud), queries, target, cfg)
     assert model.dummy.requires_grad and model.dummy.grad is None, "weights frozen inside, restored after"
     expected = T_move @ T_demo_tcp

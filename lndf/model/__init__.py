@@ -3,7 +3,7 @@ E-L-NDF (local, metric and SE(3)-invariant by construction).
 
 All share one interface::
 
-    model = load_model()                      # the shipped default L-NDF checkpoint
+    model = load_model()                      # the shipped default network (E-L-NDF; kind= for the others)
     latent = model.encode(cloud)              # cloud: (B, N, 3) tensor, metres
     out = model.query(latent, points)         # points: (B, ..., 3), same frame as the cloud
     out.descriptors                           # (B, ..., D), unit length; out.occupancy_logits (B, ...)

@@ -125,6 +125,18 @@ class GridField:
         self.values = values.contiguous()  # (R^3, D), z-major, x fastest
         self.scale = (self.resolution - 1) / (self.hi - self.lo)
 
+    def projected(self, components: int) -> tuple["GridField", torch.Tensor]:
+        """This field with its descriptors projected onto their ``components`` principal
+        directions (uncentred: the subspace that keeps most of the vectors themselves, which a
+        cosine against a target projected the same way compares), renormalised when read;
+        and the (D, components) orthonormal basis, for projecting the target."""
+        _, vectors = torch.linalg.eigh(self.values.T @ self.values)  # ascending eigenvalues
+        basis = vectors[:, -components:].flip(-1).contiguous()
+        out = object.__new__(GridField)
+        out.resolution, out.lo, out.hi, out.scale = self.resolution, self.lo, self.hi, self.scale
+        out.values = (self.values @ basis).contiguous()
+        return out, basis
+
     def __call__(self, points: torch.Tensor) -> torch.Tensor:
         lead = points.shape[:-1]
         g = (points.reshape(-1, 3) - self.lo) * self.scale

@@ -67,6 +67,12 @@ class PoseOptimizerConfig:
     cache_band_m: float = 0.0
     """With the cached field: evaluate the network only at grid vertices within this distance of
     the cloud, the others copy the nearest such vertex (0: every vertex)."""
+    cache_components: int = 0
+    """With the cached field and the cosine energy: search (coarse start, main loop, ranking) on
+    the descriptors projected onto this many principal directions of the cached field, the
+    target with them (a cosine in that subspace; L1 is left as it is);
+    the network refinement and the reported energies of refined candidates use all of them.
+    The search's cost follows the descriptor width (0: no projection)."""
     refine_top_k: int = 3
     """With the cached field: candidates refined on the true network."""
     refine_iterations: int = 40
@@ -100,6 +106,8 @@ class PoseOptimizerConfig:
             raise ParameterError("coarse_candidates and loop_points must be >= 0 and coarse_points >= 1")
         if self.cache_band_m < 0:
             raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
+        if self.cache_components < 0:
+            raise ParameterError(f"cache_components must be >= 0, got {self.cache_components}")
         if not 8 <= self.cache_resolution <= 160:
             raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
         return self
@@ -314,16 +322,21 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         hi = cloud.max(axis=0) + reach + cfg.cache_margin_m
         field_fn = GridField(model, latent, lo, hi, cfg.cache_resolution, band_m=cfg.cache_band_m or None,
                              cloud_world=cloud)
+    search_fn, search_target = field_fn, target_t
+    if cfg.field == "cached" and cfg.energy == "cos" and 0 < cfg.cache_components < target_t.shape[-1]:
+        search_fn, basis = field_fn.projected(cfg.cache_components)
+        search_target = F.normalize(target_t @ basis, dim=-1)
     if n_starts > cfg.n_init:
-        R0, p0 = _coarse_starts(field_fn, q_centred, target_t, cfg.energy, R0, p0, cfg.n_init, cfg.coarse_points, rng)
+        R0, p0 = _coarse_starts(search_fn, q_centred, search_target, cfg.energy, R0, p0, cfg.n_init,
+                                cfg.coarse_points, rng)
     w0 = torch.zeros((cfg.n_init, 3), **f32)
     loop = slice(None)
     if 0 < cfg.loop_points < len(q_centred):
         loop = torch.as_tensor(rng.choice(len(q_centred), size=cfg.loop_points, replace=False), device=device)
-    w, p, R, energy, steps = _run(field_fn, q_centred[loop], R0, w0, p0, target_t[loop], cfg.energy,
+    w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[loop], cfg.energy,
                                   cfg.iterations, cfg.lr, cfg.tolerance)
     if isinstance(loop, torch.Tensor):
-        R, energy = _pose_energies(field_fn, q_centred, R0, w, p, target_t, cfg.energy)
+        R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy)
     if cfg.field == "cached":
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:
