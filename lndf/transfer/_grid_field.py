@@ -13,6 +13,8 @@ spatial Jacobian in the same call, and the backward is a dot product with it. Me
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 from scipy.ndimage import distance_transform_edt
@@ -132,8 +134,7 @@ class GridField:
         and the (D, components) orthonormal basis, for projecting the target."""
         _, vectors = torch.linalg.eigh(self.values.T @ self.values)  # ascending eigenvalues
         basis = vectors[:, -components:].flip(-1).contiguous()
-        out = object.__new__(GridField)
-        out.resolution, out.lo, out.hi, out.scale = self.resolution, self.lo, self.hi, self.scale
+        out = copy.copy(self)
         out.values = (self.values @ basis).contiguous()
         return out, basis
 
