@@ -78,3 +78,15 @@ def test_a_wrong_invocation_is_refused_with_one_message_and_nothing_written(tmp_
     assert list(tmp_path.iterdir()) == [], "nothing is written"
     if result.stderr.startswith("lndf: error:"):
         assert result.stderr.count("\n") == 1, "one line"
+
+
+def test_help_piped_into_a_reader_that_stops_early_ends_quietly():
+    """``lndf eval suite --help | head -1``: the reader is gone before the help is written (the
+    read end closed at once, so every write meets a broken pipe)."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    proc = subprocess.Popen([sys.executable, "-m", "lndf.cli", "eval", "suite", "--help"], stdout=write_end,
+                            stderr=subprocess.PIPE, env=ENV)
+    os.close(write_end)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0 and b"Traceback" not in err and b"BrokenPipe" not in err, err.decode()

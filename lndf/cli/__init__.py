@@ -8,6 +8,7 @@ library's own config dataclasses) in a module here. A command imports the librar
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Annotated, Union
 
@@ -47,8 +48,18 @@ def _run(cmd) -> int:
     return int(cmd.run() or 0)
 
 
+def _quiet_stdout() -> None:
+    """The reader of stdout went away (``lndf ... | head``): send what is left to /dev/null, so
+    neither the rest of the output nor the interpreter's final flush raises again."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def main(argv: list[str] | None = None) -> int:
-    cmd = tyro.cli(Command, args=argv, prog="lndf", config=(tyro.conf.OmitSubcommandPrefixes,))
+    try:
+        cmd = tyro.cli(Command, args=argv, prog="lndf", config=(tyro.conf.OmitSubcommandPrefixes,))
+    except BrokenPipeError:  # --help piped into `head`
+        _quiet_stdout()
+        return 0
     try:
         _cpu.check()
         return _run(cmd)
@@ -59,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         print("lndf: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into `head` and the like
-        sys.stderr.close()
+        _quiet_stdout()
         return 0
 
 
