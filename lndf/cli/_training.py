@@ -8,8 +8,8 @@ from typing import Annotated, Union
 
 import tyro
 
-from lndf.tasks import DEFAULT_METHOD, FieldMethod
-from lndf.training import CONFIG_NAMES, MODELS, HealthConfig, TrainConfig, get_config
+from lndf.tasks import DEFAULT_METHOD, FIELD_METHODS, FieldMethod
+from lndf.training import CONFIG_NAMES, HealthConfig, TrainConfig, get_config
 
 PRESET_DESCRIPTIONS = {"cpu": "our CPU recipe (under an hour on 2 cores)", "paper": "the reference recipe (for a GPU)"}
 MODEL_DESCRIPTIONS = {"lndf": "L-NDF (the paper's network)", "ndf": "NDF (the baseline)",
@@ -53,9 +53,9 @@ class TrainCommand:
 
 TrainPreset = tyro.extras.subcommand_type_from_defaults(
     {f"{name}-{model}": TrainCommand(get_config(name, model), tyro.MISSING)
-     for name in CONFIG_NAMES for model in MODELS},
+     for name in CONFIG_NAMES for model in FIELD_METHODS},
     descriptions={f"{name}-{model}": f"{MODEL_DESCRIPTIONS[model]}, {PRESET_DESCRIPTIONS[name]}."
-                  for name in CONFIG_NAMES for model in MODELS},
+                  for name in CONFIG_NAMES for model in FIELD_METHODS},
     prefix_names=False,
 )
 """``lndf train PRESET``: a named config (``cpu`` or ``paper``) for one network, every field a flag."""

@@ -75,7 +75,7 @@ def _check_demos(demos: Sequence[Demo], fps: int | None) -> int:
         raise DatasetError("no demos to export")
     for i, d in enumerate(demos):
         if not isinstance(d, Demo):
-            raise DatasetError(f"demo {i} is a {type(d).__name__}, not an lndf.demos._record.Demo")
+            raise DatasetError(f"demo {i} is a {type(d).__name__}, not an lndf.demos.Demo")
         t = d.trajectory
         n = len(t)
         if n == 0:

@@ -18,7 +18,7 @@ from lndf.model._configs import ELNDFConfig, LNDFConfig, NDFConfig
 from lndf.model._elndf_net import ELNDFNet
 from lndf.model._lndf_net import LNDFNet
 from lndf.model._ndf_net import NDFNet
-from lndf.tasks import DEFAULT_METHOD
+from lndf.tasks import DEFAULT_METHOD, FIELD_METHODS
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -34,7 +34,7 @@ __all__ = [
 
 CHECKPOINT_FORMAT = "lndf-studio-checkpoint"
 CHECKPOINT_FORMAT_VERSION = 1
-MODEL_KINDS = ("lndf", "ndf", "elndf")
+MODEL_KINDS = FIELD_METHODS
 _CONFIGS = {"lndf": (LNDFConfig, LNDFNet), "ndf": (NDFConfig, NDFNet), "elndf": (ELNDFConfig, ELNDFNet)}
 _ASSETS = Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
 

@@ -7,7 +7,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "_data": ("Batch", "CloudFn", "DataError", "ShardSampler", "ShardSet",
         "camera_cloud", "generate_shards", "load_shards", "make_sample", "random_rotations", "shard_dir",
         "surface_cloud",),
-    "_configs": ("CONFIG_NAMES", "MODELS", "DataConfig", "HealthConfig", "SensorNoise", "TrainConfig", "config_from_dict",
+    "_configs": ("CONFIG_NAMES", "DataConfig", "HealthConfig", "SensorNoise", "TrainConfig", "config_from_dict",
         "cross_view_overrides", "get_config",),
     "_losses": ("CONTRAST_MODES", "contrastive_loss", "distance_targets", "occupancy_bce", "sample_contrast_indices",),
     "_metrics": ("evaluate_model", "format_metrics", "landmark_points",),

@@ -19,7 +19,7 @@ import tyro
 
 from lndf.errors import ParameterError
 from lndf.model._configs import ELNDFConfig, LNDFConfig, NDFConfig
-from lndf.tasks import TRAIN_CATEGORIES
+from lndf.tasks import FIELD_METHODS, TRAIN_CATEGORIES, FieldMethod
 
 __all__ = ["TrainConfig", "DataConfig", "SensorNoise", "HealthConfig", "CONFIG_NAMES", "MODELS", "ModelName",
            "get_config", "config_from_dict", "cross_view_overrides", "TRAIN_SEED_RANGE", "VAL_SEED_RANGE",
@@ -188,8 +188,9 @@ class HealthConfig:
 
 
 LOSSES = ("distance", "hard", "occupancy")
-MODELS = ("lndf", "ndf", "elndf")
-ModelName = Literal["lndf", "ndf", "elndf"]
+MODELS = FIELD_METHODS
+ModelName = FieldMethod
+"""The networks a config trains: the descriptor methods of ``lndf.tasks``, each its own model kind."""
 
 
 @dataclass(frozen=True)
