@@ -48,6 +48,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_xview": elndf,
         "elndf_xview_noisy": r(elndf, sensor_noise=SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.02)),
         "elndf_wide": r(elndf, elndf=r(elndf.elndf, channels=64)),
+        "elndf_context": r(elndf, elndf=r(elndf.elndf, context_blocks=2)),
     }
 
 
@@ -57,7 +58,7 @@ class Study:
 
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
-    elndf_wide)."""
+    elndf_wide, elndf_context)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()

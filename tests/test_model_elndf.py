@@ -3,6 +3,8 @@ gradients to the queries, chunked decoding, checkpoints."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -13,11 +15,13 @@ from lndf.model import ELNDFConfig, ELNDFNet, build_model, load_model, save_chec
 from lndf.model import _elndf_net as elndf_net
 
 TINY = ELNDFConfig(channels=8, layers=3, k_encoder=6, k_decoder=5, hidden_dim=16, decoder_blocks=2)
+TINY_CONTEXT = dataclasses.replace(TINY, context_blocks=2, context_radius_m=0.03, context_dilation=3)
+CONFIGS = pytest.mark.parametrize("config", [TINY, TINY_CONTEXT], ids=["local", "context"])
 
 
-def _net() -> ELNDFNet:
+def _net(config: ELNDFConfig = TINY) -> ELNDFNet:
     torch.manual_seed(0)
-    net = ELNDFNet(TINY).double().eval()
+    net = ELNDFNet(config).double().eval()
     for p in net.parameters():  # zero-initialised layers would make the checks trivial
         torch.nn.init.normal_(p, std=0.3)
     return net
@@ -39,8 +43,9 @@ def test_shapes_unit_descriptors_and_dim():
     assert torch.allclose(out.descriptors.norm(dim=-1), torch.ones(2, 3, 7), atol=1e-5)
 
 
-def test_se3_invariance_is_exact():
-    net = _net()
+@CONFIGS
+def test_se3_invariance_is_exact(config):
+    net = _net(config)
     cloud = _mug_like_cloud(150, 0)
     q = cloud[:, :40] + torch.randn(1, 40, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64) * 0.01
     R = torch.as_tensor(random_rotation(np.random.default_rng(2)))
@@ -54,10 +59,11 @@ def test_se3_invariance_is_exact():
     assert torch.allclose(a.occupancy_logits, b.occupancy_logits, atol=1e-8)
 
 
-def test_far_geometry_changes_nothing_nearby():
+@CONFIGS
+def test_far_geometry_changes_nothing_nearby(config):
     """A second object 1 m away (and a shift of the cloud mean with it) leaves the descriptors
-    near the first object exactly as they were: the field is local."""
-    net = _net()
+    near the first object exactly as they were: the field is local, at the context scale too."""
+    net = _net(config)
     cloud = _mug_like_cloud(150, 0)
     other = _mug_like_cloud(100, 3) + torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64)
     q = cloud[:, :30] * 1.1
@@ -65,6 +71,27 @@ def test_far_geometry_changes_nothing_nearby():
         alone = net(cloud, q)
         together = net(torch.cat([cloud, other], dim=1), q)
     assert torch.allclose(alone.descriptors, together.descriptors, atol=1e-9)
+
+
+def test_context_blocks_widen_the_receptive_field():
+    """Cloud points beyond the local receptive field (3 hops of the k-NN graph from the query's
+    neighbours), moved 1 m away, leave the local field's descriptors exactly as they were and
+    change those of the field with context blocks."""
+    cloud = _mug_like_cloud(400, 0)
+    q = cloud[:, :1] * 1.05
+    reach = set(elndf_net._knn(q, cloud, TINY.k_decoder)[0, 0].tolist())
+    graph = elndf_net._knn(cloud, cloud, TINY.k_encoder)[0]
+    for _ in range(TINY.layers):
+        reach |= set(graph[sorted(reach)].flatten().tolist())
+    beyond = torch.tensor(sorted(set(range(400)) - reach))
+    assert len(beyond) > 100
+    moved = cloud.clone()
+    moved[:, beyond] += torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64)
+    with torch.no_grad():
+        local = _net(TINY)
+        assert torch.allclose(local(cloud, q).descriptors, local(moved, q).descriptors, atol=1e-12)
+        wide = _net(TINY_CONTEXT)
+        assert (wide(cloud, q).descriptors - wide(moved, q).descriptors).abs().max() > 1e-4
 
 
 def test_descriptors_are_metric_not_scale_invariant():
@@ -77,8 +104,9 @@ def test_descriptors_are_metric_not_scale_invariant():
     assert (d1 - d2).abs().max() > 1e-3
 
 
-def test_queries_get_gradients_and_chunks_agree(monkeypatch):
-    net = _net()
+@CONFIGS
+def test_queries_get_gradients_and_chunks_agree(monkeypatch, config):
+    net = _net(config)
     cloud = _mug_like_cloud(120, 0)
     q = (cloud[:, :50] * 1.05).clone().requires_grad_(True)
     whole = net(cloud, q)
@@ -95,6 +123,10 @@ def test_bad_configs_are_refused():
         ELNDFNet(ELNDFConfig(radius_m=0.0))
     with pytest.raises(ParameterError, match="k_decoder"):
         ELNDFConfig(k_decoder=0).validate()
+    with pytest.raises(ParameterError, match="context_blocks"):
+        ELNDFConfig(context_blocks=-1).validate()
+    with pytest.raises(ParameterError, match="context_radius_m"):
+        ELNDFConfig(context_radius_m=0.0).validate()
 
 
 def test_checkpoint_round_trip(tmp_path):

@@ -104,15 +104,26 @@ class ELNDFConfig:
     """Residual blocks of the decoder MLP."""
     negative_slope: float = 0.2
     """Slope of the vector-neuron leaky ReLU."""
+    context_blocks: int = 0
+    """Encoder blocks after the local ones that pool over a wider, dilated neighbourhood (the
+    context scale), so a point on a rotationally symmetric wall can tell a rim from a base;
+    0 keeps the field purely local."""
+    context_radius_m: float = 0.03
+    """Length scale of the context blocks' neighbourhood weights, metres."""
+    context_dilation: int = 4
+    """A context block pools every ``context_dilation``-th of a point's
+    ``k_encoder * context_dilation`` nearest cloud points."""
 
     def validate(self) -> "ELNDFConfig":
-        for name in ("channels", "layers", "k_encoder", "k_decoder", "hidden_dim"):
+        for name in ("channels", "layers", "k_encoder", "k_decoder", "hidden_dim", "context_dilation"):
             if getattr(self, name) < 1:
                 raise ParameterError(f"ELNDFConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if self.decoder_blocks < 0:
-            raise ParameterError(f"ELNDFConfig.decoder_blocks must be >= 0, got {self.decoder_blocks}")
-        if not self.radius_m > 0:
-            raise ParameterError(f"ELNDFConfig.radius_m must be > 0 metres, got {self.radius_m}")
+        for name in ("decoder_blocks", "context_blocks"):
+            if getattr(self, name) < 0:
+                raise ParameterError(f"ELNDFConfig.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("radius_m", "context_radius_m"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"ELNDFConfig.{name} must be > 0 metres, got {getattr(self, name)}")
         return self
 
     @property

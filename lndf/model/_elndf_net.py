@@ -16,7 +16,9 @@ Encoder: per cloud point ``p``, the edges ``d = q - p`` to its neighbours ``q`` 
 (``m_p`` the weighted mean offset of the neighbourhood) are summed with weights that an MLP
 computes from the edge's invariants (``|d|^2``, ``<d, m_p>``, ...), giving ``channels`` vectors; then
 ``layers - 1`` residual VN blocks that each pool the neighbours' features (the receptive field
-grows by one neighbourhood a block); the per-point code is a VN map of all layers' outputs.
+grows by one neighbourhood a block); optionally ``context_blocks`` more that pool over a wider,
+dilated neighbourhood with weights of length ``context_radius_m`` (where on the object a point
+sits, still metric and SE(3)-invariant); the per-point code is a VN map of all layers' outputs.
 
 Decoder: a query ``x`` reads its ``k_decoder`` nearest cloud points with the same metric
 weights: their learned frames ``G(F_p)`` and shape invariants ``<F_c, H_c>`` are averaged, and so
@@ -89,9 +91,12 @@ class _LocalEncoder(nn.Module):
         super().__init__()
         c, s = cfg.channels, cfg.negative_slope
         self.k = cfg.k_encoder
+        self.dilation = cfg.context_dilation
+        self.context_scale = cfg.radius_m / cfg.context_radius_m
         self.gates = nn.Sequential(nn.Linear(4, c), nn.ReLU(), nn.Linear(c, 2 * c))
         self.blocks = nn.ModuleList([VNResnetBlockFC(2 * c, c, s) for _ in range(cfg.layers - 1)])
-        self.out = VNLinear(cfg.layers * c, c)
+        self.context = nn.ModuleList([VNResnetBlockFC(2 * c, c, s) for _ in range(cfg.context_blocks)])
+        self.out = VNLinear((cfg.layers + cfg.context_blocks) * c, c)
 
     def forward(self, p: torch.Tensor) -> torch.Tensor:
         """``p`` (B, N, 3) in radius units -> per-point codes (B, N, C, 3)."""
@@ -109,6 +114,12 @@ class _LocalEncoder(nn.Module):
         for block in self.blocks:
             feat = block(torch.cat([feat, _weighted_sum(feat, index, w)], dim=-2))
             outs.append(feat)
+        if self.context:
+            wide = _knn(p, p, self.k * self.dilation)[..., :: self.dilation]
+            w_wide = _weights((_gather(p, wide) - p.unsqueeze(2)) * self.context_scale)
+            for block in self.context:
+                feat = block(torch.cat([feat, _weighted_sum(feat, wide, w_wide)], dim=-2))
+                outs.append(feat)
         return self.out(torch.cat(outs, dim=-2))
 
 
