@@ -36,10 +36,12 @@ from lndf.training import train
 
 
 def candidates() -> dict[str, TrainConfig]:
-    """Every candidate is the ``cpu`` recipe of its network with one change (E-L-NDF's recipe
-    contrasts two camera views, the study's winner; ``elndf`` is it with a rotated copy)."""
-    lndf_cpu, elndf = get_config("cpu", "lndf"), get_config("cpu", "elndf")
+    """Every candidate is the ``cpu`` recipe of its network with one change. E-L-NDF's recipe is
+    the study's winners: ``elndf_xview`` (two camera views contrasted; ``elndf`` is it with a
+    rotated copy) and then ``elndf_context`` (it with two context blocks, the recipe now)."""
+    lndf_cpu, elndf_context = get_config("cpu", "lndf"), get_config("cpu", "elndf")
     r = dataclasses.replace
+    elndf = r(elndf_context, elndf=r(elndf_context.elndf, context_blocks=0))
     return {
         "control": lndf_cpu,
         "lndf_metric": r(lndf_cpu, lndf=r(lndf_cpu.lndf, extent="fixed", half_extent_m=0.12)),
@@ -48,7 +50,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_xview": elndf,
         "elndf_xview_noisy": r(elndf, sensor_noise=SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.02)),
         "elndf_wide": r(elndf, elndf=r(elndf.elndf, channels=64)),
-        "elndf_context": r(elndf, elndf=r(elndf.elndf, context_blocks=2)),
+        "elndf_context": elndf_context,
     }
 
 

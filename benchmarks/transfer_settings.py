@@ -44,9 +44,12 @@ SETTINGS = {
     "band_4cm": dict(cache_band_m=0.04),
     "res_40": dict(cache_resolution=40),
     "res_32": dict(cache_resolution=32),
+    "res_24": dict(cache_resolution=24),
+    "res_24_pca_16": dict(cache_resolution=24, cache_components=16),
     "pca_16": dict(cache_components=16),
     "pca_32": dict(cache_components=32),
     "pca_48": dict(cache_components=48),
+    "cos_pca_32": dict(energy="cos", cache_components=32),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults;
 ``method_default``, the ``band_*`` and the ``res_*`` ones change the method's own settings
@@ -69,7 +72,9 @@ class Args:
     pose: PoseKind = "upright"
     """Pose kind."""
     method: FieldMethod = "lndf"
-    """Transfer method (its shipped checkpoint)."""
+    """Transfer method."""
+    checkpoint: Path | None = None
+    """The method's network (default: its shipped checkpoint)."""
     trials: int = 10
     """Trials per setting."""
     seed: int = 0
@@ -95,7 +100,7 @@ def main(args: Args) -> None:
 
     torch.set_num_threads(args.threads)
     demos = load_task_demos(args.task)
-    model = load_model(kind=args.method)
+    model = load_model(args.checkpoint, kind=args.method)
     rows = []
     print(f"{'setting':12s} {'grasp':>6s} {'place':>6s} {'overall':>7s} {'s/pose':>7s} {'steps':>6s}")
     for name in args.settings:

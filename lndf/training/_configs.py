@@ -314,6 +314,8 @@ def _cpu(model: str) -> TrainConfig:
     # construction, so a rotated copy would only make them distinct; its copy is a second camera
     # view, which also asks the same point to look the same when other points are missing: in the
     # design study (docs/model.md) that beat the rotated copy on every correspondence metric.
+    # Its two context blocks (a wider, dilated neighbourhood) cut the validation correspondence
+    # errors across instances and categories by a fifth in the same 30 minutes.
     contrast = dict(contrast_weight=1.0, contrast_anchors=64)
     per_model = {"lndf": dict(steps=4000, **contrast), "ndf": {"steps": 1800},
                  "elndf": dict(steps=4000, cross_view=True, **contrast)}[model]
@@ -323,7 +325,7 @@ def _cpu(model: str) -> TrainConfig:
         model=model,  # type: ignore[arg-type]
         lndf=LNDFConfig(c_dim=32, hidden_dim=32, grid_resolution=24, unet_f_maps=16),
         ndf=NDFConfig(latent_dim=128, hidden_dim=64, decoder_hidden=128, k_neighbours=10),
-        elndf=ELNDFConfig(),
+        elndf=ELNDFConfig(context_blocks=2),
         data=data,
         val_data=val_data,
         occupancy_steps=0,
@@ -342,6 +344,7 @@ def _paper(model: str) -> TrainConfig:
         model=model,  # type: ignore[arg-type]
         lndf=LNDFConfig(),
         ndf=NDFConfig(),
+        elndf=ELNDFConfig(context_blocks=2),
         data=DataConfig(objects_per_category=3000, views_per_object=4),
         steps=660_000,
         occupancy_steps=600_000,
