@@ -100,7 +100,10 @@ class _LocalEncoder(nn.Module):
 
     def forward(self, p: torch.Tensor) -> torch.Tensor:
         """``p`` (B, N, 3) in radius units -> per-point codes (B, N, C, 3)."""
-        index = _knn(p, p, self.k)
+        # The context blocks' dilated neighbourhood is read from one wider query, whose first k
+        # (nearest first) are the local neighbourhood.
+        wide = _knn(p, p, self.k * self.dilation) if self.context else None
+        index = _knn(p, p, self.k) if wide is None else wide[..., : self.k]
         d = _gather(p, index) - p.unsqueeze(2)  # (B, N, k, 3)
         w = _weights(d)
         m = (w.unsqueeze(-1) * d).sum(2, keepdim=True).expand_as(d)
@@ -115,7 +118,7 @@ class _LocalEncoder(nn.Module):
             feat = block(torch.cat([feat, _weighted_sum(feat, index, w)], dim=-2))
             outs.append(feat)
         if self.context:
-            wide = _knn(p, p, self.k * self.dilation)[..., :: self.dilation]
+            wide = wide[..., :: self.dilation]
             w_wide = _weights((_gather(p, wide) - p.unsqueeze(2)) * self.context_scale)
             for block in self.context:
                 feat = block(torch.cat([feat, _weighted_sum(feat, wide, w_wide)], dim=-2))
