@@ -8,6 +8,10 @@ split for model selection), computed before any simulation.
 - ``corr_err_mm_same``: points of object A, matched by nearest descriptor among points of the same
   object in a new random pose seen by the cameras again (a new partial cloud); error = distance
   between the match and the true point, in the object frame.
+- ``corr_err_mm_same_axial``: the same matches, the error taken in (distance from the object's
+  axis, height): bowls and bottles are surfaces of revolution, and so is a mug but for its
+  handle, so a point on a wall has a whole circle of true matches that the point error counts as
+  wrong. The gap between the two says how much of ``corr_err_mm_same`` is that symmetry.
 - ``corr_err_mm_instance`` / ``corr_err_mm_cross``: landmark points of A (rim circle, handle
   centre line, neck ring) matched among surface and near-surface points of another instance of
   the class / of another class (mug rim -> bowl-with-handle rim, bowl rim -> mug rim, bottle
@@ -79,6 +83,11 @@ def _match(desc_a: torch.Tensor, desc_b: torch.Tensor) -> np.ndarray:
     return (desc_a @ desc_b.T).argmax(dim=1).cpu().numpy()
 
 
+def _axial(points_obj: np.ndarray) -> np.ndarray:
+    """(distance from the object's z axis, height): the coordinates a rotation about the axis keeps."""
+    return np.stack([np.linalg.norm(points_obj[:, :2], axis=1), points_obj[:, 2]], axis=1)
+
+
 def _dist_to_set(points: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points[:, None] - reference[None], axis=-1).min(axis=1)
 
@@ -94,7 +103,7 @@ def evaluate_model(model: nn.Module, cfg: HealthConfig = HealthConfig(), *, clou
     rng = np.random.default_rng(cfg.seed)
     start = TEST_SEED_START if cfg.split == "test" else VAL_SEED_RANGE[0]
     seeds = [start + cfg.first_seed + i for i in range(cfg.objects_per_category)]
-    ious, cosines, same = [], [], []
+    ious, cosines, same, same_axial = [], [], [], []
     per_cat: dict[str, list[float]] = {}
 
     jobs = [(c, s) for c in ("mug", "bowl", "bottle") for s in seeds]
@@ -124,6 +133,7 @@ def evaluate_model(model: nn.Module, cfg: HealthConfig = HealthConfig(), *, clou
         candidates = np.concatenate([queries, _surface(obj, cfg.candidate_points, rng)])
         m = _match(view.field(queries)[1], other.field(candidates)[1])
         same.append(float(np.linalg.norm(candidates[m] - queries, axis=1).mean() * 1000))
+        same_axial.append(float(np.linalg.norm(_axial(candidates[m]) - _axial(queries), axis=1).mean() * 1000))
 
     def landmark_error(pairs) -> float:
         errs = []
@@ -145,6 +155,7 @@ def evaluate_model(model: nn.Module, cfg: HealthConfig = HealthConfig(), *, clou
         "occupancy_iou": float(np.mean(ious)),
         "se3_cosine": float(np.mean(cosines)),
         "corr_err_mm_same": float(np.mean(same)),
+        "corr_err_mm_same_axial": float(np.mean(same_axial)),
         "corr_err_mm_instance": landmark_error(INSTANCE_PAIRS),
         "corr_err_mm_cross": landmark_error(CROSS_PAIRS),
     }
