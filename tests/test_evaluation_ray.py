@@ -156,7 +156,9 @@ def test_a_killed_driver_resumes_without_redoing_trials(tmp_path, ray_cluster, b
     log = out / "trials.jsonl"
     driver = subprocess.Popen([sys.executable, "-c", DRIVER, str(out), str(bottle_demos), ray_cluster],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
+    # A guard against a hung driver, not a speed check: 4 records take ~50 s on two idle cores
+    # and over 120 s when both are busy; a crashed driver is caught at once by poll().
+    deadline = time.monotonic() + 600
     while not (log.exists() and len(log.read_text().splitlines()) >= 4):
         assert driver.poll() is None, driver.stderr.read().decode()[-2000:]
         assert time.monotonic() < deadline, "the driver wrote no records"
