@@ -18,6 +18,7 @@ __all__ = [
     "is_rigid",
     "check_rigid",
     "random_rotation",
+    "random_rotations",
     "quat_wxyz_from_matrix",
     "matrix_from_quat_wxyz",
     "quats_wxyz_sign_continuous",
@@ -90,6 +91,14 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
     return Rotation.from_quat(q).as_matrix()
+
+
+def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3, 3) uniformly random rotations: the matrices, and the generator's state after, of n
+    calls of ``random_rotation``, at one call's cost."""
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return Rotation.from_quat(q).as_matrix().reshape(n, 3, 3)
 
 
 def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from lndf.geometry import (
     quat_wxyz_from_matrix,
     quats_wxyz_sign_continuous,
     random_rotation,
+    random_rotations,
     rot6d_from_matrix,
     rotation_about_axis,
     rotation_angle_deg,
@@ -401,3 +402,13 @@ def test_sign_continuous_quaternions_keep_rotations_and_never_jump(seed):
                                fixed * signs[:, None], atol=0)
     np.testing.assert_allclose(quats, np.stack([quat_wxyz_from_matrix(start @ rotation_about_axis(axis, t))
                                                 for t in angles]), atol=0)  # the input is not changed
+
+
+@pytest.mark.parametrize("n", [1, 5, 2000])
+def test_random_rotations_are_n_draws_of_random_rotation(n):
+    # The optimiser's starts draw their rotations in one call; seeded trials must not change.
+    one_by_one, batched = np.random.default_rng(7), np.random.default_rng(7)
+    expected = np.stack([random_rotation(one_by_one) for _ in range(n)])
+    Rs = random_rotations(batched, n)
+    assert Rs.shape == (n, 3, 3) and np.array_equal(Rs, expected)
+    assert one_by_one.random() == batched.random()

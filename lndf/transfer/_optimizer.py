@@ -33,7 +33,7 @@ import torch
 from torch.nn import functional as F
 
 from lndf.errors import ParameterError
-from lndf.geometry import make_T, random_rotation
+from lndf.geometry import make_T, random_rotations
 from lndf.transfer._grid_field import GridField
 
 __all__ = ["PoseOptimizerConfig", "PoseResult", "target_descriptors", "optimise_query_pose", "query_pose_energies"]
@@ -305,7 +305,7 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     q_centred = torch.as_tensor(query_points - c_q, **f32)
 
     n_starts = max(cfg.n_init, cfg.coarse_candidates)
-    R0 = torch.as_tensor(np.stack([random_rotation(rng) for _ in range(n_starts)]), **f32)
+    R0 = torch.as_tensor(random_rotations(rng, n_starts), **f32)
     offsets = np.zeros((n_starts, 3))
     if cfg.random_translation:
         offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(n_starts, 3))
