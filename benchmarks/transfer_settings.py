@@ -50,6 +50,8 @@ SETTINGS = {
     "pca_32": dict(cache_components=32),
     "pca_48": dict(cache_components=48),
     "cos_pca_32": dict(energy="cos", cache_components=32),
+    "iters_100": dict(iterations=100),
+    "iters_150": dict(iterations=150),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults;
 ``method_default``, the ``band_*`` and the ``res_*`` ones change the method's own settings
