@@ -88,14 +88,12 @@ def check_rigid(T: np.ndarray, name: str = "pose") -> np.ndarray:
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
     """Uniformly random rotation matrix (Haar measure on SO(3))."""
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    return Rotation.from_quat(q).as_matrix()
+    return random_rotations(rng, 1)[0]
 
 
 def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
     """(n, 3, 3) uniformly random rotations: the matrices, and the generator's state after, of n
-    calls of ``random_rotation``, at one call's cost."""
+    calls of ``random_rotation``, at one call's cost (a normalised Gaussian quaternion each)."""
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     return Rotation.from_quat(q).as_matrix().reshape(n, 3, 3)
