@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from lndf.geometry import make_T, transform_points
 from lndf.model import LNDFConfig, LNDFNet
 from lndf.objects._families import make_object
 from lndf.training._configs import HealthConfig
-from lndf.training._metrics import evaluate_model, landmark_points
+from lndf.training._metrics import _axial, evaluate_model, landmark_points
 
 
 def test_landmarks_lie_on_their_features():
@@ -37,9 +38,6 @@ def test_evaluate_reports_all_metrics():
 
 
 def test_axial_coordinates_forget_a_turn_about_the_axis_only():
-    from lndf.geometry import make_T, transform_points
-    from lndf.training._metrics import _axial
-
     pts = np.random.default_rng(0).normal(size=(50, 3)) * 0.05
     turned = transform_points(make_T(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), [0, 0, 0]), pts)
     assert np.allclose(_axial(turned), _axial(pts))

@@ -131,9 +131,9 @@ def evaluate_model(model: nn.Module, cfg: HealthConfig = HealthConfig(), *, clou
         other = _Observed(model, obj, rng, cfg, cloud_fn, device)
         queries = _surface(obj, cfg.corr_points, rng)
         candidates = np.concatenate([queries, _surface(obj, cfg.candidate_points, rng)])
-        m = _match(view.field(queries)[1], other.field(candidates)[1])
-        same.append(float(np.linalg.norm(candidates[m] - queries, axis=1).mean() * 1000))
-        same_axial.append(float(np.linalg.norm(_axial(candidates[m]) - _axial(queries), axis=1).mean() * 1000))
+        matched = candidates[_match(view.field(queries)[1], other.field(candidates)[1])]
+        same.append(float(np.linalg.norm(matched - queries, axis=1).mean() * 1000))
+        same_axial.append(float(np.linalg.norm(_axial(matched) - _axial(queries), axis=1).mean() * 1000))
 
     def landmark_error(pairs) -> float:
         errs = []
