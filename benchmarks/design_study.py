@@ -65,7 +65,8 @@ class Study:
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
     """Quick Table I folders (``lndf eval suite --out DIR``) to compare: overall
-    successes per pose, within the demo class and across categories, on their common trials."""
+    successes per pose, within the demo class and across categories, on their common trials,
+    and each after the first against it trial by trial (gained, lost, sign-test p)."""
     minutes: float = 30.0
     """Training wall time per candidate."""
     threads: int = 1
@@ -105,20 +106,31 @@ def _suite_records(folder: Path) -> dict[tuple[str, str, str], dict[int, dict]]:
 def summarise_suites(folders: tuple[Path, ...]) -> list[dict]:
     """Overall successes / trials per pose (all columns, within the demo class, across
     categories) of each suite folder, counted on the trials that every folder has finished, so
-    the candidates are compared on the same objects in the same poses."""
+    the candidates are compared on the same objects in the same poses. Every folder after the
+    first is also compared with it trial by trial: the trials it gained and lost, and the exact
+    two-sided sign-test p-value of that split (McNemar's test; trials both won or both lost
+    carry no information), which a difference of totals within noise needs."""
+    from scipy.stats import binomtest
+
     suites = [_suite_records(f) for f in folders]
     columns = set.intersection(*(set(s) for s in suites)) if suites else set()
-    common = {c: set.intersection(*(set(s[c]) for s in suites)) for c in columns}
+    common = {c: sorted(set.intersection(*(set(s[c]) for s in suites))) for c in columns}
+    outcomes = [{(c, t): bool(suite[c][t].get("overall")) for c, trials in common.items() for t in trials}
+                for suite in suites]
     rows = []
-    for folder, suite in zip(folders, suites):
+    for folder, won in zip(folders, outcomes):
         counts: dict[str, tuple[int, int]] = {}
-        for (pose, task, cls), trials in common.items():
-            ok = [bool(suite[(pose, task, cls)][t].get("overall")) for t in trials]
+        for ((pose, task, cls), _), ok in won.items():
             for group in ("all", "within" if (task, cls) in WITHIN_CLASS else "across"):
                 wins, n = counts.get(f"{pose}_{group}", (0, 0))
-                counts[f"{pose}_{group}"] = (wins + sum(ok), n + len(ok))
-        rows.append({"table1": str(folder),
-                     **{k: f"{w}/{n} = {w / max(n, 1):.2f}" for k, (w, n) in sorted(counts.items())}})
+                counts[f"{pose}_{group}"] = (wins + ok, n + 1)
+        row = {"table1": str(folder), **{k: f"{w}/{n} = {w / max(n, 1):.2f}" for k, (w, n) in sorted(counts.items())}}
+        if rows:
+            gained = sum(ok and not outcomes[0][key] for key, ok in won.items())
+            lost = sum(outcomes[0][key] and not ok for key, ok in won.items())
+            p = binomtest(gained, gained + lost).pvalue if gained + lost else 1.0
+            row["vs_first"] = f"+{gained} -{lost} (sign test p = {p:.2f})"
+        rows.append(row)
     return rows
 
 

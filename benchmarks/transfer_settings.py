@@ -52,12 +52,14 @@ SETTINGS = {
     "cos_pca_32": dict(energy="cos", cache_components=32),
     "iters_100": dict(iterations=100),
     "iters_150": dict(iterations=150),
+    "iters_100_refine_300": dict(iterations=100, refine_points=300),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults;
 ``method_default``, the ``band_*`` and the ``res_*`` ones change the method's own settings
 (``optimizer_config_for``): the bands evaluate the cached field only within that distance of
 the cloud, the ``res_*`` ones sample it on a coarser grid (vertices a side; the default 56), the
-``pca_*`` ones search on the cached descriptors' first principal components."""
+``pca_*`` ones search on the cached descriptors' first principal components, ``*_refine_300``
+refines on the true network with 300 of the query points."""
 
 
 SettingName = Literal[tuple(SETTINGS)]  # type: ignore[valid-type]

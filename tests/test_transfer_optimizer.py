@@ -61,10 +61,12 @@ class KeypointField(torch.nn.Module):
         return FieldOutput(torch.zeros(points.shape[:-1]), desc.view(*points.shape[:-1], self.k))
 
 
-@pytest.mark.parametrize("field,coarse,iterations,loop_points,components",
-                         [("cached", 0, 200, 0, 0), ("network", 0, 200, 0, 0), ("cached", 1000, 80, 0, 0),
-                          ("cached", 1000, 80, 100, 0), ("cached", 1000, 80, 100, 8)])
-def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, iterations, loop_points, components):
+@pytest.mark.parametrize("field,coarse,iterations,loop_points,components,refine_points",
+                         [("cached", 0, 200, 0, 0, 0), ("network", 0, 200, 0, 0, 0), ("cached", 1000, 80, 0, 0, 0),
+                          ("cached", 1000, 80, 100, 0, 0), ("cached", 1000, 80, 100, 8, 0),
+                          ("cached", 1000, 80, 100, 8, 100)])
+def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, iterations, loop_points, components,
+                                                     refine_points):
     obj, cloud = mug_cloud
     model = KeypointField()
     queries = grasp_query_set("mug_rack", 300, seed=0).points
@@ -76,7 +78,7 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
     cfg = PoseOptimizerConfig(n_init=12, iterations=iterations, lr=0.02, field=field, energy="cos", cloud_points=len(cloud),
                               seed=0, refine_iterations=60, coarse_candidates=coarse, loop_points=loop_points,
-                              cache_components=components)
+                              cache_components=components, refine_points=refine_points)
     result = optimise_query_pose(model, transform_points(T_move, cloud), queries, target, cfg)
     assert model.dummy.requires_grad and model.dummy.grad is None, "weights frozen inside, restored after"
     expected = T_move @ T_demo_tcp
@@ -89,7 +91,8 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     assert result.candidates.shape == (12, 4, 4)
 
 
-def test_pose_energies_score_the_optimisers_answer_and_a_known_pose(mug_cloud):
+@pytest.mark.parametrize("field,refine_points", [("network", 0), ("cached", 50)])
+def test_pose_energies_score_the_optimisers_answer_and_a_known_pose(mug_cloud, field, refine_points):
     obj, cloud = mug_cloud
     model = KeypointField()
     queries = grasp_query_set("mug_rack", 200, seed=0).points
@@ -97,13 +100,13 @@ def test_pose_energies_score_the_optimisers_answer_and_a_known_pose(mug_cloud):
     from lndf.transfer._optimizer import target_descriptors
 
     target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
-    cfg = PoseOptimizerConfig(n_init=8, iterations=150, lr=0.02, field="network", energy="cos", cloud_points=len(cloud),
-                              seed=0, coarse_candidates=500)
+    cfg = PoseOptimizerConfig(n_init=8, iterations=150, lr=0.02, field=field, energy="cos", cloud_points=len(cloud),
+                              seed=0, coarse_candidates=500, refine_points=refine_points)
     result = optimise_query_pose(model, cloud, queries, target, cfg)
     far = T_demo_tcp @ make_T(np.eye(3), [0.0, 0.0, 0.08])
     e = query_pose_energies(model, cloud, queries, target, np.stack([result.T_world_query, T_demo_tcp, far]), cfg)
     assert e.shape == (3,)
-    assert e[0] == pytest.approx(result.energy, abs=1e-4), "the optimiser's reported energy is the network's"
+    assert e[0] == pytest.approx(result.energy, abs=1e-4), "the reported energy is the network's on every query point"
     assert e[1] == pytest.approx(-1.0, abs=1e-3) and e[2] > e[1] + 0.1, "the demo pose is the optimum"
     with pytest.raises(ParameterError, match="descriptors"):
         query_pose_energies(model, cloud, queries, target[:10], T_demo_tcp, cfg)
@@ -192,3 +195,5 @@ def test_bad_inputs(mug_cloud):
         optimise_query_pose(model, cloud, q, np.zeros((49, 8)))
     with pytest.raises(ParameterError, match="energy"):
         PoseOptimizerConfig(energy="l2").validate()
+    with pytest.raises(ParameterError, match="refine_points"):
+        PoseOptimizerConfig(refine_points=-1).validate()

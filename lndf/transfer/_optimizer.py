@@ -77,6 +77,9 @@ class PoseOptimizerConfig:
     """With the cached field: candidates refined on the true network."""
     refine_iterations: int = 40
     """With the cached field: network steps for each refined candidate."""
+    refine_points: int = 0
+    """With the cached field: query points (a fixed random subset) the network refinement
+    steps on; 0: all. The refined candidates' energies always use all."""
     tolerance: float = 1e-4
     """Early stop once no initialisation has lowered its best energy by more than this over 25
     steps (0: always run every iteration, as the reference)."""
@@ -102,8 +105,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
         if self.field not in ("cached", "network"):
             raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
-        if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0:
-            raise ParameterError("coarse_candidates and loop_points must be >= 0 and coarse_points >= 1")
+        if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0 or self.refine_points < 0:
+            raise ParameterError("coarse_candidates, loop_points and refine_points must be >= 0 and coarse_points >= 1")
         if self.cache_band_m < 0:
             raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
         if self.cache_components < 0:
@@ -290,6 +293,14 @@ def query_pose_energies(model, cloud_world: np.ndarray, query_points: np.ndarray
     return _energies(desc, target_t, cfg.energy).cpu().numpy().astype(np.float64)
 
 
+def _subset(n: int, size: int, rng: np.random.Generator, device) -> torch.Tensor | slice:
+    """``size`` of ``n`` query-point indices drawn with ``rng``, or all (a slice) when ``size`` is
+    0 or at least ``n``."""
+    if 0 < size < n:
+        return torch.as_tensor(rng.choice(n, size=size, replace=False), device=device)
+    return slice(None)
+
+
 def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig) -> PoseResult:
     t0 = time.perf_counter()
     cloud = _check_cloud(cloud_world, "cloud_world")
@@ -330,9 +341,7 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         R0, p0 = _coarse_starts(search_fn, q_centred, search_target, cfg.energy, R0, p0, cfg.n_init,
                                 cfg.coarse_points, rng)
     w0 = torch.zeros((cfg.n_init, 3), **f32)
-    loop = slice(None)
-    if 0 < cfg.loop_points < len(q_centred):
-        loop = torch.as_tensor(rng.choice(len(q_centred), size=cfg.loop_points, replace=False), device=device)
+    loop = _subset(len(q_centred), cfg.loop_points, rng, device)
     w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[loop], cfg.energy,
                                   cfg.iterations, cfg.lr, cfg.tolerance)
     if isinstance(loop, torch.Tensor):
@@ -341,8 +350,12 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:
             top = torch.argsort(energy)[:k]
-            w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred, R0[top], w[top], p[top], target_t, cfg.energy,
-                                         cfg.refine_iterations, cfg.lr * 0.5, cfg.tolerance)
+            refine = _subset(len(q_centred), cfg.refine_points, rng, device)
+            w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred[refine], R0[top], w[top], p[top],
+                                         target_t[refine], cfg.energy, cfg.refine_iterations, cfg.lr * 0.5,
+                                         cfg.tolerance)
+            if isinstance(refine, torch.Tensor):
+                R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy)
             # Unrefined candidates rank after the refined ones (their energy is only approximate).
             rest = torch.argsort(energy)[k:]
             R = torch.cat([R_r, R[rest]])
