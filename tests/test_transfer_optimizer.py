@@ -112,6 +112,40 @@ def test_pose_energies_score_the_optimisers_answer_and_a_known_pose(mug_cloud, f
         query_pose_energies(model, cloud, queries, target[:10], T_demo_tcp, cfg)
 
 
+@pytest.mark.parametrize("energy", ["cos", "l1"])
+def test_nearest_demo_target_matches_the_demo_that_fits(mug_cloud, energy):
+    """Two demos: a grasp on this mug's rim and one on a bowl's rim (geometry the mug does not
+    have). Their mean matches neither; the nearest-demo energy finds the mug demo's grasp, and a
+    stack with ``demo_target="mean"`` is exactly the mean."""
+    obj, cloud = mug_cloud
+    bowl = make_object("bowl", 1_000_001)
+    bowl_cloud = np.asarray(bowl.mesh.sample(1500, seed=3))
+    model = KeypointField()
+    queries = grasp_query_set("mug_rack", 200, seed=0).points
+    T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], obj.landmarks["height_m"]])
+    T_bowl_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, bowl.landmarks["rim"]["radius"], bowl.landmarks["height_m"]])
+    from lndf.transfer._optimizer import target_descriptors
+
+    stack = target_descriptors(model, [cloud, bowl_cloud],
+                               [transform_points(T, queries) for T in (T_demo_tcp, T_bowl_tcp)],
+                               cloud_points=len(cloud), mean=False)
+    assert stack.shape == (2, 200, model.k)
+    base = dict(n_init=8, iterations=150, lr=0.02, field="cached", energy=energy, cloud_points=len(cloud), seed=0,
+                coarse_candidates=500)
+    nearest_cfg, mean_cfg = PoseOptimizerConfig(**base, demo_target="nearest"), PoseOptimizerConfig(**base)
+    nearest = optimise_query_pose(model, cloud, queries, stack, nearest_cfg)
+    assert np.linalg.norm(nearest.T_world_query[:3, 3] - T_demo_tcp[:3, 3]) < 0.008
+    assert rotation_angle_deg(nearest.T_world_query[:3, :3], T_demo_tcp[:3, :3]) < 5.0
+    exact = -1.0 if energy == "cos" else 0.0
+    e_nearest = query_pose_energies(model, cloud, queries, stack, T_demo_tcp, nearest_cfg)
+    e_mean = query_pose_energies(model, cloud, queries, stack, T_demo_tcp, mean_cfg)
+    assert e_nearest[0] == pytest.approx(exact, abs=1e-3), "the mug demo's pose matches it exactly"
+    assert e_mean[0] > exact + 0.05, "the mean of a mug and a bowl demo matches the mug less well"
+    from_stack = optimise_query_pose(model, cloud, queries, stack, mean_cfg)
+    from_mean = optimise_query_pose(model, cloud, queries, stack.mean(axis=0), mean_cfg)
+    assert np.array_equal(from_stack.candidates, from_mean.candidates), "a stack under 'mean' is its mean"
+
+
 def test_early_stop_ends_once_no_start_improves(mug_cloud):
     obj, cloud = mug_cloud
     model = KeypointField()
@@ -197,3 +231,7 @@ def test_bad_inputs(mug_cloud):
         PoseOptimizerConfig(energy="l2").validate()
     with pytest.raises(ParameterError, match="refine_points"):
         PoseOptimizerConfig(refine_points=-1).validate()
+    with pytest.raises(ParameterError, match="demo_target"):
+        PoseOptimizerConfig(demo_target="max").validate()
+    with pytest.raises(ParameterError, match=r"\(K, Q, D\)"):
+        optimise_query_pose(model, cloud, q, np.zeros((2, 3, 50, 8)))

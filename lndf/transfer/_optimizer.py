@@ -91,6 +91,10 @@ class PoseOptimizerConfig:
     loop_points: int = 0
     """Query points (a fixed random subset) used in the main loop; 0: all. The ranking
     energies and the network refinement always use all."""
+    demo_target: Literal["mean", "nearest"] = "mean"
+    """How the demos' descriptors make the target: their mean at each query point (the
+    reference), or each demo's own, a pose's energy being that of the demo it matches best
+    (``Transferer`` passes the optimiser the (K, Q, D) stack of its K demos)."""
     seed: int = 0
 
     @classmethod
@@ -103,6 +107,8 @@ class PoseOptimizerConfig:
             raise ParameterError("n_init and iterations must be >= 1")
         if self.energy not in ("l1", "cos"):
             raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
+        if self.demo_target not in ("mean", "nearest"):
+            raise ParameterError(f"demo_target must be 'mean' or 'nearest', got {self.demo_target!r}")
         if self.field not in ("cached", "network"):
             raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
         if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0 or self.refine_points < 0:
@@ -149,8 +155,9 @@ def _check_cloud(cloud_world: np.ndarray, name: str) -> np.ndarray:
 
 @torch.no_grad()
 def target_descriptors(model, clouds_world: Sequence[np.ndarray], query_points_world: Sequence[np.ndarray],
-                       cloud_points: int = 2000, seed: int = 0) -> np.ndarray:
-    """Mean over demos of the descriptors at each demo's posed query points."""
+                       cloud_points: int = 2000, seed: int = 0, mean: bool = True) -> np.ndarray:
+    """Mean over demos of the descriptors at each demo's posed query points (Q, D); with
+    ``mean=False`` each demo's (K, Q, D)."""
     if len(clouds_world) == 0 or len(clouds_world) != len(query_points_world):
         raise ParameterError("need one query-point set per demo cloud, and at least one demo")
     rng = np.random.default_rng(seed)
@@ -161,7 +168,7 @@ def target_descriptors(model, clouds_world: Sequence[np.ndarray], query_points_w
         latent = model.encode(torch.as_tensor(cloud, dtype=torch.float32, device=device)[None])
         q = torch.as_tensor(np.asarray(queries), dtype=torch.float32, device=device)[None]
         out.append(model.query(latent, q).descriptors[0].cpu().numpy())
-    return np.mean(out, axis=0)
+    return np.mean(out, axis=0) if mean else np.stack(out)
 
 
 def _so3_exp(w: torch.Tensor) -> torch.Tensor:
@@ -190,9 +197,16 @@ def _frozen(model: torch.nn.Module):
 
 
 def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
-    """Energy per pose of (..., Q, D) descriptors against the (Q, D) target. Descriptors are unit
-    vectors (both networks and the grid field normalise them), and for ``cos`` the caller passes
-    unit target rows (``_optimise`` normalises them once), so the cosine is a dot product."""
+    """Energy per pose of (..., Q, D) descriptors against the (Q, D) target, or against the best
+    matching of a (K, Q, D) stack of targets. Descriptors are unit vectors (both networks and the
+    grid field normalise them), and for ``cos`` the caller passes unit target rows (``_optimise``
+    normalises them once), so the cosine is a dot product."""
+    if target.dim() == 3:
+        if kind == "l1":  # one target at a time: a (..., K, Q, D) difference would not fit in memory
+            per_target = torch.stack([(desc - t).abs().mean(dim=(-1, -2)) for t in target], -1)
+        else:
+            per_target = -torch.einsum("...qd,kqd->...k", desc, target) / target.shape[1]
+        return per_target.amin(-1)
     if kind == "l1":
         return (desc - target).abs().mean(dim=(-1, -2))
     return -(desc * target).sum(-1).mean(-1)
@@ -241,7 +255,7 @@ def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep
     ``keep`` lowest-energy ones as the optimiser's starts."""
     pick = torch.as_tensor(rng.choice(len(q_centred), size=min(n_points, len(q_centred)), replace=False),
                            device=q_centred.device)
-    q, t = q_centred[pick], target[pick]
+    q, t = q_centred[pick], target[..., pick, :]
     energies = []
     for i in range(0, len(rotations), batch):
         R, p = rotations[i:i + batch], positions[i:i + batch]
@@ -258,10 +272,15 @@ def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray
 
 
 def _target_tensor(target, query_points: np.ndarray, cfg: PoseOptimizerConfig, f32: dict) -> torch.Tensor:
-    """The demo descriptors as a tensor, rows made unit for the cosine energy."""
-    target_np = np.asarray(target, dtype=np.float64)
-    if target_np.shape[0] != len(query_points):
-        raise ParameterError(f"target has {target_np.shape[0]} descriptors for {len(query_points)} query points")
+    """The demo descriptors as a tensor, (Q, D) or (K, Q, D), rows made unit for the cosine
+    energy; a stack with ``demo_target="mean"`` is averaged first."""
+    target_np = np.asarray(target)
+    if target_np.ndim == 3 and cfg.demo_target == "mean":
+        target_np = np.mean(target_np, axis=0)
+    target_np = target_np.astype(np.float64)
+    if target_np.ndim not in (2, 3) or target_np.shape[-2] != len(query_points):
+        raise ParameterError(f"target must be (Q, D) or (K, Q, D) descriptors for Q = {len(query_points)} query points, "
+                             f"got shape {target_np.shape}")
     target_t = torch.as_tensor(target_np, **f32)
     return F.normalize(target_t, dim=-1) if cfg.energy == "cos" else target_t
 
@@ -342,7 +361,7 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
                                 cfg.coarse_points, rng)
     w0 = torch.zeros((cfg.n_init, 3), **f32)
     loop = _subset(len(q_centred), cfg.loop_points, rng, device)
-    w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[loop], cfg.energy,
+    w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[..., loop, :], cfg.energy,
                                   cfg.iterations, cfg.lr, cfg.tolerance)
     if isinstance(loop, torch.Tensor):
         R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy)
@@ -352,7 +371,7 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             top = torch.argsort(energy)[:k]
             refine = _subset(len(q_centred), cfg.refine_points, rng, device)
             w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred[refine], R0[top], w[top], p[top],
-                                         target_t[refine], cfg.energy, cfg.refine_iterations, cfg.lr * 0.5,
+                                         target_t[..., refine, :], cfg.energy, cfg.refine_iterations, cfg.lr * 0.5,
                                          cfg.tolerance)
             if isinstance(refine, torch.Tensor):
                 R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy)

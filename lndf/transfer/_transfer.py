@@ -142,6 +142,9 @@ class Transferer:
         """Per demo, the motion that carried the object from where it was observed to the fixture."""
         self.model = None
         self.targets: dict[str, np.ndarray] = {}
+        """Per pose kind, the mean of the demos' descriptors at their query points (Q, D)."""
+        self.demo_descriptors: dict[str, np.ndarray] = {}
+        """Per pose kind, each demo's descriptors (K, Q, D); their mean is ``targets``."""
         self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
         self._geom_last: tuple[str, GeomResult] | None = None
         if method in FIELD_METHODS:
@@ -156,7 +159,8 @@ class Transferer:
                 posed["place"] = ([transform_points(M, d.cloud_world) for M, d in zip(self.demo_motions, demos)],
                                   [self.sets["place"].points_world] * len(demos))
             for kind, (clouds, queries) in posed.items():
-                self.targets[kind] = target_descriptors(self.model, clouds, queries, seed=seed)
+                self.demo_descriptors[kind] = target_descriptors(self.model, clouds, queries, seed=seed, mean=False)
+                self.targets[kind] = np.mean(self.demo_descriptors[kind], axis=0)
 
     def _predict(self, kind: str, cloud_world: np.ndarray, seed: int) -> Prediction:
         qs = self.sets[kind]
@@ -172,7 +176,8 @@ class Transferer:
                               time.perf_counter() - t0)
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
-            res = optimise_query_pose(self.model, cloud_world, qs.points, self.targets[kind], cfg)
+            target = self.demo_descriptors[kind] if cfg.demo_target == "nearest" else self.targets[kind]
+            res = optimise_query_pose(self.model, cloud_world, qs.points, target, cfg)
             pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
                               iterations=res.iterations)
         if kind == "place":
