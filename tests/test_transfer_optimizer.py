@@ -146,6 +146,45 @@ def test_nearest_demo_target_matches_the_demo_that_fits(mug_cloud, energy):
     assert np.array_equal(from_stack.candidates, from_mean.candidates), "a stack under 'mean' is its mean"
 
 
+def test_consistency_weights_discount_where_the_demos_disagree(mug_cloud):
+    """Two demos of one grasp whose descriptors differ at 40 % of the query points (the second
+    demo's are random there): uniform weights blur the target at those points, consistency
+    weights leave them out, so the true grasp scores an exact match and is found again; spread
+    weights count only those points."""
+    from lndf.transfer._optimizer import _point_weights, target_descriptors
+
+    obj, cloud = mug_cloud
+    model = KeypointField()
+    queries = grasp_query_set("mug_rack", 200, seed=0).points
+    T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], obj.landmarks["height_m"]])
+    demo = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
+    rng = np.random.default_rng(0)
+    other = demo.copy()
+    differ = rng.choice(200, size=80, replace=False)
+    noise = rng.normal(size=(80, model.k))
+    other[differ] = noise / np.linalg.norm(noise, axis=-1, keepdims=True)
+    stack = np.stack([demo, other])
+    base = dict(n_init=8, iterations=150, lr=0.02, field="cached", energy="cos", cloud_points=len(cloud), seed=0,
+                coarse_candidates=500)
+    weighted, uniform = PoseOptimizerConfig(**base, point_weights="consistency"), PoseOptimizerConfig(**base)
+    w = _point_weights(stack, weighted, dict(dtype=torch.float64)).numpy()
+    assert _point_weights(stack, uniform, dict(dtype=torch.float64)) is None
+    assert w.mean() == pytest.approx(1.0)
+    agree = np.setdiff1d(np.arange(200), differ)
+    assert w[differ].max() < 1e-6 < w[agree].min(), "the median spread is 0, so any disagreement weighs nothing"
+    w_spread = _point_weights(stack, PoseOptimizerConfig(**base, point_weights="spread"), dict(dtype=torch.float64)).numpy()
+    assert w_spread.mean() == pytest.approx(1.0) and w_spread[agree].max() == 0 < w_spread[differ].min()
+    e_weighted = query_pose_energies(model, cloud, queries, stack, T_demo_tcp, weighted)[0]
+    e_uniform = query_pose_energies(model, cloud, queries, stack, T_demo_tcp, uniform)[0]
+    assert e_weighted == pytest.approx(-1.0, abs=1e-4) and e_uniform > -0.9
+    T_move = make_T(random_rotation(np.random.default_rng(2)), [0.1, 0.05, -0.2])
+    found = optimise_query_pose(model, transform_points(T_move, cloud), queries, stack, weighted)
+    expected = T_move @ T_demo_tcp
+    assert np.linalg.norm(found.T_world_query[:3, 3] - expected[:3, 3]) < 0.008
+    assert rotation_angle_deg(found.T_world_query[:3, :3], expected[:3, :3]) < 5.0
+    assert found.energy == pytest.approx(-1.0, abs=0.02)
+
+
 def test_early_stop_ends_once_no_start_improves(mug_cloud):
     obj, cloud = mug_cloud
     model = KeypointField()
@@ -231,6 +270,8 @@ def test_bad_inputs(mug_cloud):
         PoseOptimizerConfig(energy="l2").validate()
     with pytest.raises(ParameterError, match="refine_points"):
         PoseOptimizerConfig(refine_points=-1).validate()
+    with pytest.raises(ParameterError, match="point_weights"):
+        PoseOptimizerConfig(point_weights="variance").validate()
     with pytest.raises(ParameterError, match="demo_target"):
         PoseOptimizerConfig(demo_target="max").validate()
     with pytest.raises(ParameterError, match=r"\(K, Q, D\)"):

@@ -91,6 +91,13 @@ class PoseOptimizerConfig:
     loop_points: int = 0
     """Query points (a fixed random subset) used in the main loop; 0: all. The ranking
     energies and the network refinement always use all."""
+    point_weights: Literal["uniform", "consistency", "spread"] = "uniform"
+    """How much each query point counts in the energy: all alike (the reference), or by how well
+    the demos agree there: with v = 1 - |mean of the demos' unit descriptors|² (0 where every demo
+    has the same descriptor), the weight exp(-v / median v), scaled to average 1. Points whose
+    descriptors depend on each demo object's particulars count less than the geometry every demo
+    shares. Or the opposite, "spread": the weight v / mean v, most where the demos differ (their
+    query points near the object's surface), least where they agree (far from it)."""
     demo_target: Literal["mean", "nearest"] = "mean"
     """How the demos' descriptors make the target: their mean at each query point (the
     reference), or each demo's own, a pose's energy being that of the demo it matches best
@@ -107,6 +114,8 @@ class PoseOptimizerConfig:
             raise ParameterError("n_init and iterations must be >= 1")
         if self.energy not in ("l1", "cos"):
             raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
+        if self.point_weights not in ("uniform", "consistency", "spread"):
+            raise ParameterError(f"point_weights must be 'uniform', 'consistency' or 'spread', got {self.point_weights!r}")
         if self.demo_target not in ("mean", "nearest"):
             raise ParameterError(f"demo_target must be 'mean' or 'nearest', got {self.demo_target!r}")
         if self.field not in ("cached", "network"):
@@ -196,17 +205,17 @@ def _frozen(model: torch.nn.Module):
             p.requires_grad_(flag)
 
 
-def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str) -> torch.Tensor:
+def _energies(desc: torch.Tensor, target: torch.Tensor, kind: str, weights: torch.Tensor | None = None) -> torch.Tensor:
     """Energy per pose of (..., Q, D) descriptors against the (Q, D) target, or against the best
-    matching of a (K, Q, D) stack of targets. Descriptors are unit vectors (both networks and the
-    grid field normalise them), and for ``cos`` the caller passes unit target rows (``_optimise``
-    normalises them once), so the cosine is a dot product."""
-    if target.dim() == 3:
-        if kind == "l1":  # one target at a time: a (..., K, Q, D) difference would not fit in memory
-            per_target = torch.stack([(desc - t).abs().mean(dim=(-1, -2)) for t in target], -1)
-        else:
-            per_target = -torch.einsum("...qd,kqd->...k", desc, target) / target.shape[1]
-        return per_target.amin(-1)
+    matching of a (K, Q, D) stack of targets; ``weights`` (Q,), mean 1, weight the query points
+    (None: alike). Descriptors are unit vectors (both networks and the grid field normalise
+    them), and for ``cos`` the caller passes unit target rows (``_optimise`` normalises them
+    once), so the cosine is a dot product."""
+    if target.dim() == 3:  # one target at a time: a (..., K, Q, D) difference would not fit in memory
+        return torch.stack([_energies(desc, t, kind, weights) for t in target], -1).amin(-1)
+    if weights is not None:
+        per_point = (desc - target).abs().mean(-1) if kind == "l1" else -(desc * target).sum(-1)
+        return (per_point * weights).mean(-1)
     if kind == "l1":
         return (desc - target).abs().mean(dim=(-1, -2))
     return -(desc * target).sum(-1).mean(-1)
@@ -217,7 +226,7 @@ def _posed(q: torch.Tensor, R: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
     return q @ R.transpose(1, 2) + p[:, None, :]
 
 
-def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25):
+def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25, weights=None):
     """Adam on (w, p). Stops early once no initialisation has lowered its best energy by more
     than ``tolerance`` over the last ``patience`` steps."""
     w = w.clone().requires_grad_(True)
@@ -227,7 +236,7 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
     best = None
     steps = 0
     for steps in range(1, iterations + 1):
-        energy = _energies(field_fn(_posed(q_centred, _so3_exp(w) @ R0, p)), target, kind)
+        energy = _energies(field_fn(_posed(q_centred, _so3_exp(w) @ R0, p)), target, kind, weights)
         opt.zero_grad(set_to_none=True)
         energy.sum().backward()
         opt.step()
@@ -238,28 +247,29 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
             if (best_history[0] - best).max() < tolerance:
                 break
             best_history.pop(0)
-    R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind)
+    R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind, weights)
     return w.detach(), p.detach(), R, energy, steps
 
 
 @torch.no_grad()
-def _pose_energies(field_fn, q_centred, R0, w, p, target, kind):
+def _pose_energies(field_fn, q_centred, R0, w, p, target, kind, weights=None):
     R = _so3_exp(w) @ R0
-    return R, _energies(field_fn(_posed(q_centred, R, p)), target, kind)
+    return R, _energies(field_fn(_posed(q_centred, R, p)), target, kind, weights)
 
 
 @torch.no_grad()
 def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep: int, n_points: int,
-                   rng: np.random.Generator, batch: int = 500):
+                   rng: np.random.Generator, batch: int = 500, weights=None):
     """Score many random poses with a subset of the query points (no gradients) and keep the
     ``keep`` lowest-energy ones as the optimiser's starts."""
     pick = torch.as_tensor(rng.choice(len(q_centred), size=min(n_points, len(q_centred)), replace=False),
                            device=q_centred.device)
     q, t = q_centred[pick], target[..., pick, :]
+    wt = None if weights is None else weights[pick] / weights[pick].mean()
     energies = []
     for i in range(0, len(rotations), batch):
         R, p = rotations[i:i + batch], positions[i:i + batch]
-        energies.append(_energies(field_fn(_posed(q, R, p)), t, kind))
+        energies.append(_energies(field_fn(_posed(q, R, p)), t, kind, wt))
     order = torch.argsort(torch.cat(energies))[:keep]
     return rotations[order], positions[order]
 
@@ -285,6 +295,30 @@ def _target_tensor(target, query_points: np.ndarray, cfg: PoseOptimizerConfig, f
     return F.normalize(target_t, dim=-1) if cfg.energy == "cos" else target_t
 
 
+def _point_weights(target, cfg: PoseOptimizerConfig, f32: dict) -> torch.Tensor | None:
+    """The query points' weights under ``cfg.point_weights`` (mean 1), None when uniform. The
+    demos' unit descriptors agree where their mean is long: 1 - its squared length is their
+    spread (half their mean squared distance to each other)."""
+    if cfg.point_weights == "uniform":
+        return None
+    target_np = np.asarray(target, dtype=np.float64)
+    mean = target_np.mean(axis=0) if target_np.ndim == 3 else target_np
+    spread = np.clip(1.0 - (mean * mean).sum(-1), 0.0, None)
+    if cfg.point_weights == "spread":
+        weights = spread if spread.max() > 0 else np.ones_like(spread)
+    else:
+        weights = np.exp(-spread / max(float(np.median(spread)), 1e-12))
+    return torch.as_tensor(weights / weights.mean(), **f32)
+
+
+def _weights_at(weights: torch.Tensor | None, idx) -> torch.Tensor | None:
+    """The weights of a subset of the query points, rescaled to mean 1."""
+    if weights is None:
+        return None
+    part = weights[idx]
+    return part / part.mean().clamp_min(1e-12)
+
+
 @torch.no_grad()
 def _encode(model, cloud: np.ndarray, cfg: PoseOptimizerConfig, rng: np.random.Generator, f32: dict):
     """The latent of ``cfg.cloud_points`` points of the cloud, drawn with ``rng`` (its first use
@@ -306,10 +340,11 @@ def query_pose_energies(model, cloud_world: np.ndarray, query_points: np.ndarray
     query_points = np.asarray(query_points, dtype=np.float64)
     f32 = dict(dtype=torch.float32, device=_device(model))
     target_t = _target_tensor(target, query_points, cfg, f32)
+    weights = _point_weights(target, cfg, f32)
     latent = _encode(model, cloud, cfg, np.random.default_rng(cfg.seed), f32)
     X = torch.as_tensor(np.einsum("kij,qj->kqi", poses[:, :3, :3], query_points) + poses[:, None, :3, 3], **f32)
     desc = model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
-    return _energies(desc, target_t, cfg.energy).cpu().numpy().astype(np.float64)
+    return _energies(desc, target_t, cfg.energy, weights).cpu().numpy().astype(np.float64)
 
 
 def _subset(n: int, size: int, rng: np.random.Generator, device) -> torch.Tensor | slice:
@@ -328,6 +363,7 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     device = _device(model)
     f32 = dict(dtype=torch.float32, device=device)
     target_t = _target_tensor(target, query_points, cfg, f32)
+    weights = _point_weights(target, cfg, f32)
 
     latent = _encode(model, cloud, cfg, rng, f32)
     centre = cloud.mean(axis=0)
@@ -358,13 +394,13 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         search_target = F.normalize(target_t @ basis, dim=-1)
     if n_starts > cfg.n_init:
         R0, p0 = _coarse_starts(search_fn, q_centred, search_target, cfg.energy, R0, p0, cfg.n_init,
-                                cfg.coarse_points, rng)
+                                cfg.coarse_points, rng, weights=weights)
     w0 = torch.zeros((cfg.n_init, 3), **f32)
     loop = _subset(len(q_centred), cfg.loop_points, rng, device)
     w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[..., loop, :], cfg.energy,
-                                  cfg.iterations, cfg.lr, cfg.tolerance)
+                                  cfg.iterations, cfg.lr, cfg.tolerance, weights=_weights_at(weights, loop))
     if isinstance(loop, torch.Tensor):
-        R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy)
+        R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy, weights)
     if cfg.field == "cached":
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:
@@ -372,9 +408,9 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             refine = _subset(len(q_centred), cfg.refine_points, rng, device)
             w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred[refine], R0[top], w[top], p[top],
                                          target_t[..., refine, :], cfg.energy, cfg.refine_iterations, cfg.lr * 0.5,
-                                         cfg.tolerance)
+                                         cfg.tolerance, weights=_weights_at(weights, refine))
             if isinstance(refine, torch.Tensor):
-                R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy)
+                R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy, weights)
             # Unrefined candidates rank after the refined ones (their energy is only approximate).
             rest = torch.argsort(energy)[k:]
             R = torch.cat([R_r, R[rest]])
