@@ -238,3 +238,30 @@ def test_clearance_is_recorded_and_never_mixed_with_runs_without_it(tmp_path, bo
         evaluate(EvalConfig(trials=2, out=tmp_path / "on", clearance=False, **cfg), progress=False)
     evaluate(EvalConfig(trials=1, out=tmp_path / "off", **cfg), progress=False)
     assert "clearance" not in read_records(tmp_path / "off" / "trials.jsonl")[0]["grasp"]
+
+
+def test_optimizer_settings_are_applied_recorded_and_never_mixed(tmp_path, bottle_demos):
+    """``--optimizer FIELD=VALUE`` reaches the transfer (a 5-step search stops at 5 steps), is
+    recorded in the column's settings, and a rerun with other settings is refused."""
+    import torch
+
+    from lndf.model import ELNDFConfig, ELNDFNet, save_checkpoint
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "tiny.pt", ELNDFNet(ELNDFConfig(channels=8, hidden_dim=16, decoder_blocks=1)))
+    fast = ("iterations=5", "coarse_candidates=50", "cache_resolution=16", "refine_iterations=1", "tolerance=0")
+    cfg = dict(task="bottle_shelf", method="elndf", pose="upright", test_class="bottle", demos=bottle_demos,
+               checkpoint=ckpt, workers=1, seed=3, out=tmp_path / "col")
+    evaluate(EvalConfig(trials=1, optimizer=fast, **cfg), progress=False)
+    record = read_records(tmp_path / "col" / "trials.jsonl")[0]
+    assert record["grasp"]["steps"] == 5 and record["place"]["steps"] == 5
+    settings = json.loads((tmp_path / "col" / "config.json").read_text())["method_settings"]
+    assert settings["grasp"]["iterations"] == 5 and settings["place"]["cache_resolution"] == 16
+    with pytest.raises(ParameterError, match="other settings"):
+        evaluate(EvalConfig(trials=2, optimizer=fast[:-1], **cfg), progress=False)
+    with pytest.raises(ParameterError, match="iterations takes a value of type int"):
+        EvalConfig(trials=1, optimizer=("iterations=many",), **cfg).validate()
+    with pytest.raises(ParameterError, match="geom has no optimiser"):
+        EvalConfig(trials=1, optimizer=fast, **{**cfg, "method": "geom", "checkpoint": None}).validate()
+    suite = SuiteConfig(out=tmp_path / "suite", methods=("elndf", "geom"), optimizer=fast)
+    assert {c.method: c.optimizer for c in suite.columns()} == {"elndf": fast, "geom": ()}

@@ -14,7 +14,7 @@ import tyro
 from lndf.errors import ParameterError
 from lndf.evaluation._paper import COLUMNS
 from lndf.objects._formats import mesh_files
-from lndf.tasks import CATEGORIES, DEFAULT_METHOD, METHODS, POSE_KINDS, Category, MethodName, PoseKind, TaskName, get_task
+from lndf.tasks import CATEGORIES, DEFAULT_METHOD, FIELD_METHODS, METHODS, POSE_KINDS, Category, MethodName, PoseKind, TaskName, get_task
 
 __all__ = ["BackendConfig", "EvalConfig", "GenerateConfig", "SuiteConfig"]
 
@@ -76,12 +76,23 @@ class EvalConfig:
     """Move each predicted grasp or placement the shortest distance out of collision with the
     observed cloud, the table and the fixture before the physics check (off: the paper's
     protocol, poses executed as predicted, as in the shipped Table I records)."""
+    optimizer: tuple[str, ...] = ()
+    """Transfer optimiser settings to change from the method's own, as FIELD=VALUE (the fields of
+    lndf.transfer.PoseOptimizerConfig), e.g. --optimizer iterations=100 refine_points=300; field
+    methods only. They are recorded with the column, which then resumes only with the same."""
 
     def validate(self) -> None:
         _check_common(self.task, self.method, self.pose, self.test_class, self.objects_dir, self.checkpoint,
                       self.workers, self.split)
         if self.trials < 1:
             raise ParameterError(f"trials must be >= 1, got {self.trials}")
+        if self.optimizer:
+            if self.method not in FIELD_METHODS:
+                raise ParameterError(f"--optimizer is for the descriptor methods ({', '.join(FIELD_METHODS)}); "
+                                     f"{self.method} has no optimiser")
+            from lndf.transfer._optimizer import PoseOptimizerConfig  # torch: only when asked
+
+            PoseOptimizerConfig.parse_overrides(self.optimizer)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,6 +121,9 @@ class SuiteConfig:
     """Test objects from each class's "test" split, or "val" (seeds training never sees)."""
     clearance: bool = False
     """Move predicted poses out of collision before the physics check (see ``eval column``)."""
+    optimizer: tuple[str, ...] = ()
+    """Transfer optimiser settings, FIELD=VALUE, for the field methods' columns (see ``eval
+    column``; Geom's columns run as they are)."""
     report_only: bool = False
     """Run nothing: gather the finished trials under --out into the tables and plots."""
 
@@ -118,7 +132,7 @@ class SuiteConfig:
         return [EvalConfig(task=task, method=method, pose=pose, trials=self.trials,
                            out=self.out / pose / method / f"{task}__{cls}", test_class=cls, demos=self.demos,
                            checkpoint=self.checkpoint, workers=self.workers, seed=self.seed, split=self.split,
-                           clearance=self.clearance)
+                           clearance=self.clearance, optimizer=self.optimizer if method in FIELD_METHODS else ())
                 for pose in self.poses for method in self.methods for task, cls, _ in COLUMNS]
 
     def validate(self) -> None:

@@ -48,7 +48,7 @@ __all__ = ["evaluate", "evaluate_many", "evaluate_suite", "gather", "plot_table1
 
 
 def shared_context(task: str, method: str, demos: Path | None, checkpoint: Path | None, seed: int,
-                   clearance: bool) -> dict:
+                   clearance: bool, optimizer: tuple[str, ...] = ()) -> dict:
     """What a remote worker needs to build a transferer without the driver's files: the loaded
     demos, the checkpoint's bytes (checked here), and the functions that build the transferer
     and run a trial (looked up now, so a replaced ``make_transferer`` travels too)."""
@@ -58,7 +58,7 @@ def shared_context(task: str, method: str, demos: Path | None, checkpoint: Path 
         read_checkpoint(path)
         data = path.read_bytes()
     return {"build": make_transferer, "run": run_trial,
-            "args": (task, method, load_task_demos(task, demos), data, seed, clearance)}
+            "args": (task, method, load_task_demos(task, demos), data, seed, clearance, tuple(optimizer))}
 
 
 def remote_transferer(ctx: dict):
@@ -72,7 +72,7 @@ def remote_transferer(ctx: dict):
     return ctx["transferer"]
 
 
-TransfererKey = tuple  # make_transferer's arguments: (task, method, demos, checkpoint, seed, clearance)
+TransfererKey = tuple  # make_transferer's arguments: (task, method, demos, checkpoint, seed, clearance, optimizer)
 _WORKER_TRANSFERERS: dict[TransfererKey, Any] = {}
 """A worker process's transferers, built on first use: one pool serves every column of a suite."""
 
@@ -233,8 +233,10 @@ def _method_settings(cfg: EvalConfig) -> dict:
 
     ckpt = Path(cfg.checkpoint) if cfg.checkpoint is not None else default_checkpoint_path(cfg.method)
     kinds = ("grasp", "place") if get_task(cfg.task).has_place else ("grasp",)
+    overrides = PoseOptimizerConfig.parse_overrides(cfg.optimizer)
     return {"checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16],
-            **{kind: asdict(optimizer_config_for(cfg.method, cfg.task, kind)) for kind in kinds}, **clearance}
+            **{kind: asdict(optimizer_config_for(cfg.method, cfg.task, kind, **overrides)) for kind in kinds},
+            **clearance}
 
 
 def _same_settings(stored: dict, current: dict) -> bool:
@@ -293,7 +295,7 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec], bool]:
 
 def _transferer_key(cfg: EvalConfig) -> TransfererKey:
     return (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
-            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance)
+            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance, tuple(cfg.optimizer))
 
 
 def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True,
@@ -346,7 +348,7 @@ def evaluate_many(cfgs: list[EvalConfig], workers: int, progress: bool = True,
                     if key not in contexts:
                         cfg = cfgs[c]
                         contexts[key] = backend.share(shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint,
-                                                                     cfg.seed, cfg.clearance))
+                                                                     cfg.seed, cfg.clearance, cfg.optimizer))
                     calls.append((contexts[key], spec))
                 for i, result in backend.map(_remote_trial, calls):
                     c, spec = jobs[i]

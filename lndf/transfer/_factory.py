@@ -18,6 +18,7 @@ from lndf.demos._generate import generate_oracle_demos
 from lndf.model import build_model, load_model
 from lndf.tasks import FIELD_METHODS
 from lndf.transfer._clearance import ClearanceConfig
+from lndf.transfer._optimizer import PoseOptimizerConfig
 from lndf.transfer._transfer import Transferer
 
 __all__ = ["WORKER_TORCH_THREADS", "load_task_demos", "make_transferer", "model_from_bytes"]
@@ -53,10 +54,12 @@ WORKER_TORCH_THREADS = 1
 
 
 def make_transferer(task: str, method: str, demos: str | Path | Sequence | None = None,
-                    checkpoint: str | Path | bytes | None = None, seed: int = 0, clearance: bool = False):
+                    checkpoint: str | Path | bytes | None = None, seed: int = 0, clearance: bool = False,
+                    optimizer: Sequence[str] = ()):
     """A ``Transferer`` for ``task`` with its demos encoded (default demos and checkpoint
     unless given; ``demos`` may be the loaded demos and ``checkpoint`` the file's bytes, as a
-    Ray worker gets them from the object store), collision clearance on or off,
+    Ray worker gets them from the object store), collision clearance on or off, ``optimizer``
+    settings of the field methods' optimiser as FIELD=VALUE (``PoseOptimizerConfig.parse_overrides``),
     single-threaded torch (one per worker process; Geom's Open3D threads are
     ``GeomConfig.threads``, also one)."""
     torch.set_num_threads(WORKER_TORCH_THREADS)
@@ -65,7 +68,8 @@ def make_transferer(task: str, method: str, demos: str | Path | Sequence | None 
         model = model_from_bytes(checkpoint) if isinstance(checkpoint, bytes) else load_model(checkpoint, kind=method)
     if not isinstance(demos, (list, tuple)):
         demos = load_task_demos(task, None if demos is None else Path(demos))
-    return Transferer(task, demos, method, model, seed=seed, clearance=ClearanceConfig(enabled=clearance))
+    return Transferer(task, demos, method, model, seed=seed, clearance=ClearanceConfig(enabled=clearance),
+                      optimizer_overrides=PoseOptimizerConfig.parse_overrides(optimizer))
 
 
 def model_from_bytes(data: bytes):

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal, Sequence
 
 import numpy as np
@@ -108,6 +108,36 @@ class PoseOptimizerConfig:
     def reference(cls, **overrides) -> "PoseOptimizerConfig":
         """The reference's loop: 500 steps from plain random starts, no early stop."""
         return cls(**{"n_init": 20, "iterations": 500, "coarse_candidates": 0, "tolerance": 0.0, **overrides})
+
+    @classmethod
+    def parse_overrides(cls, items: Sequence[str]) -> dict:
+        """``FIELD=VALUE`` strings (the command line's ``--optimizer``) as a dict of typed
+        settings, checked: the field must exist (``seed`` is the run's own ``--seed``) and the
+        settings it makes must validate."""
+        types = {f.name: type(f.default) for f in fields(cls) if f.name != "seed"}
+        overrides: dict = {}
+        for item in items:
+            name, sep, text = str(item).partition("=")
+            name = name.strip().replace("-", "_")
+            if not sep or name not in types:
+                raise ParameterError(f"--optimizer {item!r}: give FIELD=VALUE with FIELD one of "
+                                     f"{', '.join(sorted(types))}")
+            kind, text = types[name], text.strip()
+            try:
+                if kind is bool:
+                    if text.lower() not in ("true", "false", "1", "0"):
+                        raise ValueError
+                    value = text.lower() in ("true", "1")
+                else:
+                    value = kind(text)
+            except ValueError:
+                raise ParameterError(f"--optimizer {item!r}: {name} takes a value of type {kind.__name__}") from None
+            overrides[name] = value
+        try:
+            cls(**overrides).validate()
+        except ParameterError as exc:
+            raise ParameterError(f"--optimizer {' '.join(map(str, items))}: {exc}") from None
+        return overrides
 
     def validate(self) -> "PoseOptimizerConfig":
         if self.n_init < 1 or self.iterations < 1:
