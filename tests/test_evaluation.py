@@ -223,6 +223,15 @@ def test_elndf_transfers_with_the_same_interface(bottle_demos):
     assert a.clearance is not None and place.clearance is not None, "clearance is on by default"
     np.testing.assert_allclose(place.T_world_query, np.linalg.inv(place.T_world_motion) @ tr.sets["place"].T_world_frame,
                                atol=1e-9)
+    from lndf.transfer._optimizer import target_descriptors
+
+    sparse = Transferer("bottle_shelf", demos, "elndf", net, n_query=100, optimizer_overrides={**fast, "demo_cloud_points": 300})
+    grasp_queries = [d.T_world_tcp_grasp[:3, :3] @ sparse.sets["grasp"].points.T for d in demos]
+    expected = target_descriptors(net, [d.cloud_world for d in demos],
+                                  [(R.T + d.T_world_tcp_grasp[:3, 3]) for R, d in zip(grasp_queries, demos)],
+                                  cloud_points=300)
+    np.testing.assert_allclose(sparse.targets["grasp"], expected, atol=1e-6)
+    assert not np.allclose(sparse.targets["grasp"], tr.targets["grasp"], atol=1e-3), "the demos encoded from 300 points"
 
 
 def test_clearance_is_recorded_and_never_mixed_with_runs_without_it(tmp_path, bottle_demos, cheap_geom):

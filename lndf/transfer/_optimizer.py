@@ -58,6 +58,9 @@ class PoseOptimizerConfig:
     """Start translations uniformly in the cloud's bounding box (L-NDF) or at its mean (NDF)."""
     cloud_points: int = 1500
     """Observed-cloud points fed to the encoder."""
+    demo_cloud_points: int = 2000
+    """Demo-cloud points fed to the encoder for the target descriptors (``Transferer`` encodes
+    each demo once with them)."""
     field: Literal["cached", "network"] = "cached"
     """Evaluate descriptors from a precomputed grid (fast) or the network at every step."""
     cache_resolution: int = 56
@@ -150,6 +153,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"demo_target must be 'mean' or 'nearest', got {self.demo_target!r}")
         if self.field not in ("cached", "network"):
             raise ParameterError(f"field must be 'cached' or 'network', got {self.field!r}")
+        if self.cloud_points < 20 or self.demo_cloud_points < 20:
+            raise ParameterError("cloud_points and demo_cloud_points must be >= 20")
         if self.coarse_candidates < 0 or self.coarse_points < 1 or self.loop_points < 0 or self.refine_points < 0:
             raise ParameterError("coarse_candidates, loop_points and refine_points must be >= 0 and coarse_points >= 1")
         if self.cache_band_m < 0:

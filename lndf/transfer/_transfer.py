@@ -159,7 +159,9 @@ class Transferer:
                 posed["place"] = ([transform_points(M, d.cloud_world) for M, d in zip(self.demo_motions, demos)],
                                   [self.sets["place"].points_world] * len(demos))
             for kind, (clouds, queries) in posed.items():
-                self.demo_descriptors[kind] = target_descriptors(self.model, clouds, queries, seed=seed, mean=False)
+                points = optimizer_config_for(method, task, kind, **self.overrides).validate().demo_cloud_points
+                self.demo_descriptors[kind] = target_descriptors(self.model, clouds, queries, cloud_points=points,
+                                                                 seed=seed, mean=False)
                 self.targets[kind] = np.mean(self.demo_descriptors[kind], axis=0)
 
     def _predict(self, kind: str, cloud_world: np.ndarray, seed: int) -> Prediction:
