@@ -38,7 +38,7 @@ def cheap_geom(monkeypatch):
     from lndf.transfer._geom import GeomConfig
     from lndf.transfer._transfer import Transferer
 
-    def cheap(task, method, demos, checkpoint, seed, clearance=False):
+    def cheap(task, method, demos, checkpoint, seed, clearance=False, optimizer=()):
         return Transferer(task, runner.load_task_demos(task, Path(demos)), method, seed=seed,
                           geom_config=GeomConfig(ransac_max_iterations=20_000, seed=seed),
                           clearance=ClearanceConfig(enabled=clearance))

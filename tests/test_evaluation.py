@@ -268,6 +268,7 @@ def test_optimizer_settings_are_applied_recorded_and_never_mixed(tmp_path, bottl
     assert settings["grasp"]["iterations"] == 5 and settings["place"]["cache_resolution"] == 16
     with pytest.raises(ParameterError, match="other settings"):
         evaluate(EvalConfig(trials=2, optimizer=fast[:-1], **cfg), progress=False)
+    assert evaluate(EvalConfig(trials=2, optimizer=fast, **cfg), progress=False)["trials"] == 2, "the same resume"
     with pytest.raises(ParameterError, match="iterations takes a value of type int"):
         EvalConfig(trials=1, optimizer=("iterations=many",), **cfg).validate()
     with pytest.raises(ParameterError, match="geom has no optimiser"):

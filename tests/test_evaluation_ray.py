@@ -43,8 +43,8 @@ def _cheap_factory():
     """``make_transferer`` with cheap transfer settings; nested, so Ray ships it by value."""
     real = runner.make_transferer
 
-    def build(task, method, demos, checkpoint, seed, clearance=False):
-        transferer = real(task, method, demos, checkpoint, seed, clearance)
+    def build(task, method, demos, checkpoint, seed, clearance=False, optimizer=()):
+        transferer = real(task, method, demos, checkpoint, seed, clearance, optimizer)
         if method == "geom":
             transferer.geom_config = replace(transferer.geom_config, ransac_max_iterations=20_000)
         else:

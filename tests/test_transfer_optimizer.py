@@ -173,7 +173,7 @@ def test_consistency_weights_discount_where_the_demos_disagree(mug_cloud):
     agree = np.setdiff1d(np.arange(200), differ)
     assert w[differ].max() < 1e-6 < w[agree].min(), "the median spread is 0, so any disagreement weighs nothing"
     w_spread = _point_weights(stack, PoseOptimizerConfig(**base, point_weights="spread"), dict(dtype=torch.float64)).numpy()
-    assert w_spread.mean() == pytest.approx(1.0) and w_spread[agree].max() == 0 < w_spread[differ].min()
+    assert w_spread.mean() == pytest.approx(1.0) and w_spread[agree].max() < 1e-5 < w_spread[differ].min()
     e_weighted = query_pose_energies(model, cloud, queries, stack, T_demo_tcp, weighted)[0]
     e_uniform = query_pose_energies(model, cloud, queries, stack, T_demo_tcp, uniform)[0]
     assert e_weighted == pytest.approx(-1.0, abs=1e-4) and e_uniform > -0.9

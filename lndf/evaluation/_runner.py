@@ -265,8 +265,10 @@ def _prepare(cfg: EvalConfig) -> tuple[dict[int, dict], list[TrialSpec], bool]:
     # Older folders lack these; at their old behaviour they are left out.
     skip = ("out", "workers", "trials") + (("split",) if cfg.split == "test" else ())
     skip += () if cfg.clearance else ("clearance",)
+    skip += () if cfg.optimizer else ("optimizer",)
     cfg_json = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items() if k not in skip}
     cfg_json["method_settings"] = _method_settings(cfg)
+    cfg_json = json.loads(json.dumps(cfg_json))  # JSON's types (tuples as lists), as a stored one reads back
     path = _cpu.code_path(WORKER_TORCH_THREADS)
     log_path = out / "trials.jsonl"
     done = read_records(log_path)
