@@ -90,7 +90,8 @@ class EvalConfig:
             if self.method not in FIELD_METHODS:
                 raise ParameterError(f"--optimizer is for the descriptor methods ({', '.join(FIELD_METHODS)}); "
                                      f"{self.method} has no optimiser")
-            from lndf.transfer._optimizer import PoseOptimizerConfig  # torch: only when asked
+            # lazy: the optimiser's module loads torch; only a run with --optimizer pays for it here
+            from lndf.transfer._optimizer import PoseOptimizerConfig
 
             PoseOptimizerConfig.parse_overrides(self.optimizer)
 
