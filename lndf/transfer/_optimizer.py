@@ -300,7 +300,7 @@ def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep
     pick = torch.as_tensor(rng.choice(len(q_centred), size=min(n_points, len(q_centred)), replace=False),
                            device=q_centred.device)
     q, t = q_centred[pick], target[..., pick, :]
-    wt = None if weights is None else weights[pick] / weights[pick].mean()
+    wt = _weights_at(weights, pick)
     energies = []
     for i in range(0, len(rotations), batch):
         R, p = rotations[i:i + batch], positions[i:i + batch]
