@@ -104,7 +104,7 @@ class PoseOptimizerConfig:
     demo_target: Literal["mean", "nearest"] = "mean"
     """How the demos' descriptors make the target: their mean at each query point (the
     reference), or each demo's own, a pose's energy being that of the demo it matches best
-    (``Transferer`` passes the optimiser the (K, Q, D) stack of its K demos)."""
+    (``Transferer`` passes the optimiser the (K, Q, D) stack of its K demos either way)."""
     seed: int = 0
 
     @classmethod

@@ -178,8 +178,8 @@ class Transferer:
                               time.perf_counter() - t0)
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
-            target = self.demo_descriptors[kind] if cfg.demo_target == "nearest" else self.targets[kind]
-            res = optimise_query_pose(self.model, cloud_world, qs.points, target, cfg)
+            # The optimiser makes the target from the stack as cfg.demo_target says (the mean: ``targets``).
+            res = optimise_query_pose(self.model, cloud_world, qs.points, self.demo_descriptors[kind], cfg)
             pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
                               iterations=res.iterations)
         if kind == "place":
