@@ -154,6 +154,30 @@ def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_de
     assert all(d.object_ref["category"] == "bottle" and d.object_ref["seed"] >= 1_000_000 for d in demos)
 
 
+def test_generate_applies_and_records_optimizer_settings(tmp_path, bottle_demos):
+    """``dataset generate --optimizer`` reaches the workers' transfer (a 5-step search stops at
+    5 steps); a method without an optimiser refuses the settings before anything runs."""
+    import torch
+
+    import lndf.evaluation._generate as gen
+    from lndf.model import ELNDFConfig, ELNDFNet, save_checkpoint
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "tiny.pt", ELNDFNet(ELNDFConfig(channels=8, hidden_dim=16, decoder_blocks=1)))
+    fast = ("iterations=5", "coarse_candidates=50", "cache_resolution=16", "refine_iterations=1", "tolerance=0")
+    cfg = gen.GenerateConfig(task="bottle_shelf", test_class="bottle", count=1, out=tmp_path / "gen", method="elndf",
+                             demos=bottle_demos, checkpoint=ckpt, workers=1, seed=5, max_attempts=1, optimizer=fast)
+    report = gen.generate_dataset(cfg, progress=False)
+    assert report.attempts == 1
+    assert gen._WORKER["transferer"].overrides == {"iterations": 5, "coarse_candidates": 50, "cache_resolution": 16,
+                                                   "refine_iterations": 1, "tolerance": 0.0}
+    grasp = gen._WORKER["transferer"].grasp(runner.load_task_demos("bottle_shelf", bottle_demos)[0].cloud_world)
+    assert grasp.iterations == 5
+    with pytest.raises(ParameterError, match="geom has no optimiser"):
+        gen.GenerateConfig(task="bottle_shelf", test_class="bottle", count=1, out=tmp_path / "g2", method="geom",
+                           optimizer=fast).validate()
+
+
 def test_geom_grasp_and_placement_overlay_the_chosen_demo(bottle_demos):
     """One registration per demo serves both poses. Seen from the predicted gripper frame, the
     test cloud lies on the chosen demo's cloud seen from its gripper; moved by the predicted

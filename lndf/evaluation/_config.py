@@ -42,6 +42,19 @@ def _check_common(task: str, method: str, pose: str, test_class: str | None, obj
         raise ParameterError(f"{checkpoint}: no such checkpoint file")
 
 
+def _check_optimizer(method: str, optimizer: tuple[str, ...]) -> None:
+    """``--optimizer`` items name fields of the transfer optimiser, for a method that has one."""
+    if not optimizer:
+        return
+    if method not in FIELD_METHODS:
+        raise ParameterError(f"--optimizer is for the descriptor methods ({', '.join(FIELD_METHODS)}); "
+                             f"{method} has no optimiser")
+    # lazy: the optimiser's module loads torch; only a run with --optimizer pays for it here
+    from lndf.transfer._optimizer import PoseOptimizerConfig
+
+    PoseOptimizerConfig.parse_overrides(optimizer)
+
+
 @dataclass(frozen=True, kw_only=True)
 class EvalConfig:
     """One column of Table I: transfer a task's demos to unseen objects and check each result in
@@ -86,14 +99,7 @@ class EvalConfig:
                       self.workers, self.split)
         if self.trials < 1:
             raise ParameterError(f"trials must be >= 1, got {self.trials}")
-        if self.optimizer:
-            if self.method not in FIELD_METHODS:
-                raise ParameterError(f"--optimizer is for the descriptor methods ({', '.join(FIELD_METHODS)}); "
-                                     f"{self.method} has no optimiser")
-            # lazy: the optimiser's module loads torch; only a run with --optimizer pays for it here
-            from lndf.transfer._optimizer import PoseOptimizerConfig
-
-            PoseOptimizerConfig.parse_overrides(self.optimizer)
+        _check_optimizer(self.method, self.optimizer)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -181,6 +187,8 @@ class GenerateConfig:
     clearance: bool = True
     """Move each transferred pose out of collision with the observed cloud and the fixture
     before it is tried in physics (False: as the method predicts it): more attempts succeed."""
+    optimizer: tuple[str, ...] = ()
+    """Transfer optimiser settings to change, FIELD=VALUE as for eval column; field methods only."""
 
     def validate(self) -> None:
         if self.count < 1:
@@ -189,6 +197,7 @@ class GenerateConfig:
             raise ParameterError(f"max_attempts must be >= 1, got {self.max_attempts}")
         _check_common(self.task, self.method, self.pose, self.test_class, self.objects_dir, self.checkpoint,
                       self.workers)
+        _check_optimizer(self.method, self.optimizer)
         if Path(self.out).exists() and not self.overwrite:
             raise ParameterError(f"{self.out} exists; choose another --out or pass --overwrite")
 

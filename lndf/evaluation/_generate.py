@@ -69,7 +69,7 @@ def attempt_episode(task_name: str, test_class: str | None, pose: str, seed: int
                           cloud_world=world.cloud_world, cameras=world.cameras, T_world_tcp_grasp=T_grasp,
                           T_world_obj_place=T_place_obj, trajectory=traj,
                           info={"source": "transfer", "method": transferer.method, "grasp_energy": grasp.energy,
-                                "attempt": index, "seed": seed})
+                                "attempt": index, "seed": seed, "optimizer": dict(transferer.overrides)})
         return demo, "ok"
     finally:
         world.scene.close()
@@ -78,8 +78,9 @@ def attempt_episode(task_name: str, test_class: str | None, pose: str, seed: int
 _WORKER: dict[str, Any] = {}
 
 
-def _init(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int, clearance: bool) -> None:
-    _WORKER["transferer"] = runner.make_transferer(task, method, demos, checkpoint, seed, clearance)
+def _init(task: str, method: str, demos: str | None, checkpoint: str | None, seed: int, clearance: bool,
+          optimizer: tuple[str, ...]) -> None:
+    _WORKER["transferer"] = runner.make_transferer(task, method, demos, checkpoint, seed, clearance, optimizer)
 
 
 def _guarded_attempt(transferer, args):
@@ -121,7 +122,7 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True, backend: RayBac
     max_attempts = cfg.max_attempts or 4 * cfg.count
     runner.load_task_demos(cfg.task, cfg.demos)  # generate default demos once, before the workers start
     init = (cfg.task, cfg.method, None if cfg.demos is None else str(cfg.demos),
-            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance)
+            None if cfg.checkpoint is None else str(cfg.checkpoint), cfg.seed, cfg.clearance, tuple(cfg.optimizer))
     kept: dict[int, Any] = {}
     reasons: Counter = Counter()
     attempts = 0
@@ -143,7 +144,8 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True, backend: RayBac
                 return
 
     if backend is not None:
-        shared = backend.share(runner.shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed, cfg.clearance))
+        shared = backend.share(runner.shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed, cfg.clearance,
+                                                          cfg.optimizer))
         results = backend.map(_remote_attempt, ((shared, job) for job in jobs))
         try:
             consume((i, None, f"error: {r.reason}") if isinstance(r, Failure) else r
