@@ -52,10 +52,11 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
         # (all of them rank the result), the network refines for 10 steps instead of 40, the
         # field is cached on a 32^3 grid, not 56^3, and the cosine tasks search on its 32
         # principal components (each a third to a half less time a pose, as many successes on
-        # validation objects: docs/model.md).
+        # validation objects: docs/model.md). The observed cloud is encoded from 2000 points, as
+        # the demos are: 375 of 720 validation trials against 349 from 1500 (docs/evaluation.md).
         energy = TASK_ENERGY[task][kind]
         cfg = PoseOptimizerConfig(energy=energy, loop_points=300, refine_iterations=10, cache_resolution=32,
-                                  cache_components=32 if energy == "cos" else 0)
+                                  cache_components=32 if energy == "cos" else 0, cloud_points=2000)
     elif method == "ndf":
         cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network",
                                   coarse_candidates=500)
