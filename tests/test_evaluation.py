@@ -154,7 +154,7 @@ def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_de
     assert all(d.object_ref["category"] == "bottle" and d.object_ref["seed"] >= 1_000_000 for d in demos)
 
 
-def test_generate_applies_and_records_optimizer_settings(tmp_path, bottle_demos):
+def test_generate_applies_optimizer_settings(tmp_path, bottle_demos):
     """``dataset generate --optimizer`` reaches the workers' transfer (a 5-step search stops at
     5 steps); a method without an optimiser refuses the settings before anything runs."""
     import torch

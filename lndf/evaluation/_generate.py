@@ -144,8 +144,8 @@ def generate_dataset(cfg: GenerateConfig, progress: bool = True, backend: RayBac
                 return
 
     if backend is not None:
-        shared = backend.share(runner.shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed, cfg.clearance,
-                                                          cfg.optimizer))
+        shared = backend.share(runner.shared_context(cfg.task, cfg.method, cfg.demos, cfg.checkpoint, cfg.seed,
+                                                     cfg.clearance, cfg.optimizer))
         results = backend.map(_remote_attempt, ((shared, job) for job in jobs))
         try:
             consume((i, None, f"error: {r.reason}") if isinstance(r, Failure) else r
