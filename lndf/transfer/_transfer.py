@@ -142,8 +142,6 @@ class Transferer:
         self.demo_motions = ([d.T_world_obj_place @ invert_T(d.T_world_obj_start) for d in demos] if spec.has_place else [])
         """Per demo, the motion that carried the object from where it was observed to the fixture."""
         self.model = None
-        self.targets: dict[str, np.ndarray] = {}
-        """Per pose kind, the mean of the demos' descriptors at their query points (Q, D)."""
         self.demo_descriptors: dict[str, np.ndarray] = {}
         """Per pose kind, each demo's descriptors (K, Q, D); their mean is ``targets``."""
         self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
@@ -163,7 +161,11 @@ class Transferer:
                 points = optimizer_config_for(method, task, kind, **self.overrides).validate().demo_cloud_points
                 self.demo_descriptors[kind] = target_descriptors(self.model, clouds, queries, cloud_points=points,
                                                                  seed=seed, mean=False)
-                self.targets[kind] = np.mean(self.demo_descriptors[kind], axis=0)
+
+    @property
+    def targets(self) -> dict[str, np.ndarray]:
+        """Per pose kind, the mean of the demos' descriptors at their query points (Q, D)."""
+        return {kind: np.mean(stack, axis=0) for kind, stack in self.demo_descriptors.items()}
 
     def _predict(self, kind: str, cloud_world: np.ndarray, seed: int) -> Prediction:
         qs = self.sets[kind]
