@@ -151,6 +151,7 @@ def test_generate_keeps_only_successful_transferred_episodes(tmp_path, bottle_de
     demos = load_demos(tmp_path / "gen")
     assert len(demos) == report.kept
     assert all(d.trajectory.success and d.info["source"] == "transfer" for d in demos)
+    assert all(d.info["method"] == "geom" and d.info["optimizer"] == {} for d in demos)  # survives the dataset
     assert all(d.object_ref["category"] == "bottle" and d.object_ref["seed"] >= 1_000_000 for d in demos)
 
 

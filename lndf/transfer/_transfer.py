@@ -49,13 +49,14 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
     elif method == "elndf":
         # Its descriptors have 4x L-NDF's entries, which the cached field's cost follows, and a
         # network step costs more (k-NN per query): the main loop reads 300 of the query points
-        # (all of them rank the result), the network refines for 10 steps instead of 40, the
-        # field is cached on a 32^3 grid, not 56^3, and the cosine tasks search on its 32
-        # principal components (each a third to a half less time a pose, as many successes on
-        # validation objects: docs/model.md). The observed cloud is encoded from 2000 points, as
-        # the demos are: 375 of 720 validation trials against 349 from 1500 (docs/evaluation.md).
+        # (all of them rank the result), the field is cached on a 32^3 grid, not 56^3, and the
+        # cosine tasks search on its 32 principal components (each a third to a half less time a
+        # pose, as many successes on validation objects: docs/model.md). The observed cloud is
+        # encoded from 2000 points, as the demos are: 375 of 720 validation trials against 349
+        # from 1500 (docs/evaluation.md). The network refines for 20 steps, not 40: 511 of 960
+        # validation trials against 488 with 10, for about a third more time a pose.
         energy = TASK_ENERGY[task][kind]
-        cfg = PoseOptimizerConfig(energy=energy, loop_points=300, refine_iterations=10, cache_resolution=32,
+        cfg = PoseOptimizerConfig(energy=energy, loop_points=300, refine_iterations=20, cache_resolution=32,
                                   cache_components=32 if energy == "cos" else 0, cloud_points=2000)
     elif method == "ndf":
         cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network",
