@@ -53,6 +53,7 @@ SETTINGS = {
     "iters_100": dict(iterations=100),
     "iters_150": dict(iterations=150),
     "iters_100_refine_300": dict(iterations=100, refine_points=300),
+    "refine_10": dict(refine_iterations=10),
 }
 """Each names every field it changes, so it means the same whatever the library's defaults;
 ``method_default``, the ``band_*`` and the ``res_*`` ones change the method's own settings
