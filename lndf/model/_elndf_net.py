@@ -70,13 +70,14 @@ def _weighted_sum(values: torch.Tensor, index: torch.Tensor, weights: torch.Tens
 @torch.no_grad()
 def _knn(queries: torch.Tensor, points: torch.Tensor, k: int) -> torch.Tensor:
     """Indices (B, M, k) of the k nearest ``points`` (B, N, 3) of each query (B, M, 3), nearest
-    first. On the CPU a k-d tree per cloud (scipy); elsewhere brute force."""
+    first. On the CPU a k-d tree per cloud (scipy, queried on torch's thread count); elsewhere
+    brute force."""
     k = min(k, points.shape[1])
     if points.device.type != "cpu":
         return torch.cdist(queries, points).topk(k, dim=-1, largest=False).indices
     out = []
     for q, p in zip(queries.detach().numpy(), points.detach().numpy()):
-        _, idx = cKDTree(p).query(q, k=k)
+        _, idx = cKDTree(p).query(q, k=k, workers=torch.get_num_threads())
         out.append(idx.reshape(len(q), k))
     return torch.from_numpy(np.stack(out)).long()
 
