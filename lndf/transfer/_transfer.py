@@ -53,8 +53,8 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
         # cosine tasks search on its 32 principal components (each a third to a half less time a
         # pose, as many successes on validation objects: docs/model.md). The observed cloud is
         # encoded from 2000 points, as the demos are: 375 of 720 validation trials against 349
-        # from 1500 (docs/evaluation.md). The network refines for 20 steps, not 40: 511 of 960
-        # validation trials against 488 with 10, for about a third more time a pose.
+        # from 1500 (docs/evaluation.md). The network refines for 20 steps (the config's default is
+        # 40): 511 of 960 validation trials against 488 with 10, for about a third more time a pose.
         energy = TASK_ENERGY[task][kind]
         cfg = PoseOptimizerConfig(energy=energy, loop_points=300, refine_iterations=20, cache_resolution=32,
                                   cache_components=32 if energy == "cos" else 0, cloud_points=2000)
