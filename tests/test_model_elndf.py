@@ -94,6 +94,23 @@ def test_context_blocks_widen_the_receptive_field():
         assert (wide(cloud, q).descriptors - wide(moved, q).descriptors).abs().max() > 1e-4
 
 
+def test_neighbours_do_not_depend_on_the_thread_count():
+    """The k-d tree queries run on torch's thread count: the same neighbours, nearest first, on
+    one thread as on two, and the same as brute force (random points have no distance ties)."""
+    g = torch.Generator().manual_seed(0)
+    points, queries = torch.rand(2, 300, 3, generator=g), torch.rand(2, 4000, 3, generator=g)
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = elndf_net._knn(queries, points, 7)
+        torch.set_num_threads(2)
+        two = elndf_net._knn(queries, points, 7)
+    finally:
+        torch.set_num_threads(threads)
+    assert torch.equal(one, two)
+    assert torch.equal(one, torch.cdist(queries, points).topk(7, dim=-1, largest=False).indices)
+
+
 def test_descriptors_are_metric_not_scale_invariant():
     net = _net()
     cloud = _mug_like_cloud(150, 0)
