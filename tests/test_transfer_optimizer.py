@@ -89,6 +89,10 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     assert rotation_angle_deg(result.T_world_query[:3, :3], expected[:3, :3]) < 5.0
     assert np.all(np.diff(result.energies) >= 0), "candidates ranked by energy"
     assert result.candidates.shape == (12, 4, 4)
+    stages = result.stage_seconds
+    assert list(stages) == ["encode", "field", "coarse", "search", "refine"]
+    assert min(stages.values()) >= 0 and sum(stages.values()) <= result.seconds
+    assert stages["search"] > 0 and (stages["refine"] > 0) == (field == "cached"), "0 exactly without a refinement"
 
 
 @pytest.mark.parametrize("field,refine_points", [("network", 0), ("cached", 50)])

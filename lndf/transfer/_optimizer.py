@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Literal, Sequence
 
 import numpy as np
@@ -177,6 +177,11 @@ class PoseResult:
     energies: np.ndarray
     iterations: int
     seconds: float
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+    """Where ``seconds`` went: ``encode`` (the observed cloud), ``field`` (sampling the cached
+    grid; next to nothing with the network field), ``coarse`` (drawing and scoring the random
+    starts), ``search`` (the main loop and its ranking) and ``refine`` (the network refinement of
+    the best candidates; 0 without one)."""
 
 
 def _device(model: torch.nn.Module) -> torch.device:
@@ -400,17 +405,16 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     target_t = _target_tensor(target, query_points, cfg, f32)
     weights = _point_weights(target, cfg, f32)
 
+    marks = [("start", t0)]
+
+    def mark(stage: str) -> None:
+        marks.append((stage, time.perf_counter()))
+
     latent = _encode(model, cloud, cfg, rng, f32)
+    mark("encode")
     centre = cloud.mean(axis=0)
     c_q = query_points.mean(axis=0)
     q_centred = torch.as_tensor(query_points - c_q, **f32)
-
-    n_starts = max(cfg.n_init, cfg.coarse_candidates)
-    R0 = torch.as_tensor(random_rotations(rng, n_starts), **f32)
-    offsets = np.zeros((n_starts, 3))
-    if cfg.random_translation:
-        offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(n_starts, 3))
-    p0 = torch.as_tensor(centre + offsets, **f32)
 
     def network_field(X: torch.Tensor) -> torch.Tensor:
         return model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
@@ -427,15 +431,24 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     if cfg.field == "cached" and cfg.energy == "cos" and 0 < cfg.cache_components < target_t.shape[-1]:
         search_fn, basis = field_fn.projected(cfg.cache_components)
         search_target = F.normalize(target_t @ basis, dim=-1)
+    mark("field")
+    n_starts = max(cfg.n_init, cfg.coarse_candidates)
+    R0 = torch.as_tensor(random_rotations(rng, n_starts), **f32)
+    offsets = np.zeros((n_starts, 3))
+    if cfg.random_translation:
+        offsets = rng.uniform(cloud.min(axis=0) - centre, cloud.max(axis=0) - centre, size=(n_starts, 3))
+    p0 = torch.as_tensor(centre + offsets, **f32)
     if n_starts > cfg.n_init:
         R0, p0 = _coarse_starts(search_fn, q_centred, search_target, cfg.energy, R0, p0, cfg.n_init,
                                 cfg.coarse_points, rng, weights=weights)
+    mark("coarse")
     w0 = torch.zeros((cfg.n_init, 3), **f32)
     loop = _subset(len(q_centred), cfg.loop_points, rng, device)
     w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[..., loop, :], cfg.energy,
                                   cfg.iterations, cfg.lr, cfg.tolerance, weights=_weights_at(weights, loop))
     if isinstance(loop, torch.Tensor):
         R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy, weights)
+    mark("search")
     if cfg.field == "cached":
         k = min(cfg.refine_top_k, cfg.n_init)
         if k > 0 and cfg.refine_iterations > 0:
@@ -451,6 +464,9 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             R = torch.cat([R_r, R[rest]])
             p = torch.cat([p_r, p[rest]])
             energy = torch.cat([e_r, energy[rest] + (e_r.max() - energy[rest].min()).clamp_min(0) + 1e-6])
+            mark("refine")
+    if marks[-1][0] != "refine":  # no refinement: none of the time
+        marks.append(("refine", marks[-1][1]))
 
     order = torch.argsort(energy).cpu().numpy()
     R_np = R.cpu().numpy().astype(np.float64)
@@ -460,4 +476,6 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         u, _, vt = np.linalg.svd(T[:3, :3])
         T[:3, :3] = u @ vt
     energies = energy.cpu().numpy().astype(np.float64)[order]
-    return PoseResult(candidates[0], float(energies[0]), candidates, energies, int(steps), time.perf_counter() - t0)
+    stages = {stage: end - begin for (_, begin), (stage, end) in zip(marks, marks[1:])}
+    return PoseResult(candidates[0], float(energies[0]), candidates, energies, int(steps), time.perf_counter() - t0,
+                      stages)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -81,6 +81,8 @@ class Prediction:
     T_world_motion: np.ndarray | None = None
     iterations: int = 0
     """Optimiser steps taken (0 for Geom)."""
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+    """Where ``seconds`` went (``PoseResult.stage_seconds``; Geom: ``registration``)."""
     clearance: Clearance | None = None
     """What collision clearance moved (None: clearance off); ``T_world_query`` and
     ``T_world_motion`` are after it, ``candidates`` as the method found them."""
@@ -178,14 +180,15 @@ class Transferer:
                 T_world_query = T_test_demo @ self.demo_tcp_poses[res.demo_index]
             else:  # the fixture frame, carried back from the demo's placement onto the test object
                 T_world_query = T_test_demo @ invert_T(self.demo_motions[res.demo_index]) @ qs.T_world_frame
+            seconds = time.perf_counter() - t0
             pred = Prediction(kind, T_world_query, -res.fitness, T_world_query[None], np.array([-res.fitness]),
-                              time.perf_counter() - t0)
+                              seconds, stage_seconds={"registration": seconds})
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
             # The optimiser makes the target from the stack as cfg.demo_target says (the mean: ``targets``).
             res = optimise_query_pose(self.model, cloud_world, qs.points, self.demo_descriptors[kind], cfg)
             pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
-                              iterations=res.iterations)
+                              iterations=res.iterations, stage_seconds=res.stage_seconds)
         if kind == "place":
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
