@@ -40,8 +40,8 @@ QUERY_POINTS = {"lndf": 1000, "elndf": 1000, "ndf": 500}
 
 
 def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> PoseOptimizerConfig:
-    """L-NDF and E-L-NDF: random translation and the task's energy; NDF: starts at the cloud mean, L1, the
-    network at every step. Both get our coarse start (10 starts) and 200 steps
+    """L-NDF: random translation and the task's energy (``TASK_ENERGY``, the reference's); E-L-NDF:
+    random translation and the cosine; NDF: starts at the cloud mean, L1, the network at every step. Both get our coarse start (10 starts) and 200 steps
     (``PoseOptimizerConfig.reference()`` for the reference's loop); NDF scores 500 coarse
     candidates rather than 2000, as its network costs ~15x more per point."""
     if method == "lndf":
@@ -50,14 +50,16 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
         # Its descriptors have 4x L-NDF's entries, which the cached field's cost follows, and a
         # network step costs more (k-NN per query): the main loop reads 300 of the query points
         # (all of them rank the result), the field is cached on a 32^3 grid, not 56^3, and the
-        # cosine tasks search on its 32 principal components (each a third to a half less time a
-        # pose, as many successes on validation objects: docs/model.md). The observed cloud is
-        # encoded from 2000 points, as the demos are: 375 of 720 validation trials against 349
-        # from 1500 (docs/evaluation.md). The network refines for 20 steps (the config's default is
-        # 40): 511 of 960 validation trials against 488 with 10, for about a third more time a pose.
-        energy = TASK_ENERGY[task][kind]
-        cfg = PoseOptimizerConfig(energy=energy, loop_points=300, refine_iterations=20, cache_resolution=32,
-                                  cache_components=32 if energy == "cos" else 0, cloud_points=2000)
+        # search runs on its 32 principal components by cosine (each a third to a half less time a
+        # pose, as many successes on validation objects: docs/model.md). That holds on every task:
+        # the reference's L1 on bowl_shelf and handle_grasp (not invariant to the projection) scored
+        # 263 of 480 validation trials against the cosine's 262, at 1.5x the time a pose. The
+        # observed cloud is encoded from 2000 points, as the demos are: 375 of 720 validation
+        # trials against 349 from 1500 (docs/evaluation.md). The network refines for 20 steps (the
+        # config's default is 40): 511 of 960 validation trials against 488 with 10, for about a
+        # third more time a pose.
+        cfg = PoseOptimizerConfig(energy="cos", loop_points=300, refine_iterations=20, cache_resolution=32,
+                                  cache_components=32, cloud_points=2000)
     elif method == "ndf":
         cfg = PoseOptimizerConfig(n_init=10, energy="l1", random_translation=False, field="network",
                                   coarse_candidates=500)
