@@ -41,9 +41,10 @@ QUERY_POINTS = {"lndf": 1000, "elndf": 1000, "ndf": 500}
 
 def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> PoseOptimizerConfig:
     """L-NDF: random translation and the task's energy (``TASK_ENERGY``, the reference's); E-L-NDF:
-    random translation and the cosine; NDF: starts at the cloud mean, L1, the network at every step. Both get our coarse start (10 starts) and 200 steps
-    (``PoseOptimizerConfig.reference()`` for the reference's loop); NDF scores 500 coarse
-    candidates rather than 2000, as its network costs ~15x more per point."""
+    random translation and the cosine; NDF: starts at the cloud mean, L1, the network at every
+    step. All get our coarse start (10 starts) and 200 steps (``PoseOptimizerConfig.reference()``
+    for the reference's loop); NDF scores 500 coarse candidates rather than 2000, as its network
+    costs ~15x more per point."""
     if method == "lndf":
         cfg = PoseOptimizerConfig(energy=TASK_ENERGY[task][kind])
     elif method == "elndf":
@@ -53,7 +54,7 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
         # search runs on its 32 principal components by cosine (each a third to a half less time a
         # pose, as many successes on validation objects: docs/model.md). That holds on every task:
         # the reference's L1 on bowl_shelf and handle_grasp (not invariant to the projection) scored
-        # 263 of 480 validation trials against the cosine's 262, at 1.5x the time a pose. The
+        # 263 of 480 validation trials against the cosine's 262, at about 1.5x the time a pose. The
         # observed cloud is encoded from 2000 points, as the demos are: 375 of 720 validation
         # trials against 349 from 1500 (docs/evaluation.md). The network refines for 20 steps (the
         # config's default is 40): 511 of 960 validation trials against 488 with 10, for about a
