@@ -465,8 +465,6 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             p = torch.cat([p_r, p[rest]])
             energy = torch.cat([e_r, energy[rest] + (e_r.max() - energy[rest].min()).clamp_min(0) + 1e-6])
             mark("refine")
-    if marks[-1][0] != "refine":  # no refinement: none of the time
-        marks.append(("refine", marks[-1][1]))
 
     order = torch.argsort(energy).cpu().numpy()
     R_np = R.cpu().numpy().astype(np.float64)
@@ -477,5 +475,6 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
         T[:3, :3] = u @ vt
     energies = energy.cpu().numpy().astype(np.float64)[order]
     stages = {stage: end - begin for (_, begin), (stage, end) in zip(marks, marks[1:])}
+    stages.setdefault("refine", 0.0)  # no refinement: none of the time
     return PoseResult(candidates[0], float(energies[0]), candidates, energies, int(steps), time.perf_counter() - t0,
                       stages)
