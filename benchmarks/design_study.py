@@ -51,6 +51,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_xview_noisy": r(elndf, sensor_noise=SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.02)),
         "elndf_wide": r(elndf, elndf=r(elndf.elndf, channels=64)),
         "elndf_context": elndf_context,
+        "elndf_stretch": r(elndf_context, stretch=1.5),
     }
 
 
@@ -60,7 +61,7 @@ class Study:
 
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
-    elndf_wide, elndf_context)."""
+    elndf_wide, elndf_context, elndf_stretch)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()

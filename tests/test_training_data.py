@@ -116,6 +116,45 @@ def test_cross_view_batches_swap_only_the_second_cloud(shards):
         ShardSampler(shards, batch_size=3, cloud_points=200, queries_per_class=150, seed=0, cross_view=True)
 
 
+def _affine_fit(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares ``dst ~ src @ A.T + t``: (A, largest residual)."""
+    X = np.hstack([src, np.ones((len(src), 1))])
+    sol = np.linalg.lstsq(X, dst, rcond=None)[0]
+    return sol[:3].T, float(np.abs(X @ sol - dst).max())
+
+
+def test_stretch_maps_each_object_linearly_along_and_across_its_axis(shards, monkeypatch):
+    # no rotations, so the batch shows the stretch itself (plus the re-centring)
+    monkeypatch.setattr("lndf.training._data.random_rotations", lambda rng, n: np.repeat(np.eye(3)[None], n, axis=0))
+    with_views = dataclasses.replace(shards, cloud2=shards.cloud[:, ::-1].copy())
+    kw = dict(batch_size=3, cloud_points=200, queries_per_class=150, seed=0, cross_view=True)
+    plain, stretched = ShardSampler(with_views, **kw), ShardSampler(with_views, stretch=1.5, **kw)
+    p, s = plain.batch(4), stretched.batch(4)
+    assert torch.equal(p.labels, s.labels) and torch.equal(p.R2, s.R2)
+    idx = np.random.default_rng([0, 4]).choice(len(shards), 3, replace=False)  # the sampler's first draw
+    factors = []
+    for b in range(3):
+        # the same query points under one linear map: labelled occupancy still holds
+        A, residual = _affine_fit(p.queries[b].double().numpy(), s.queries[b].double().numpy())
+        assert residual < 1e-5
+        # the second view (the contrastive copy) and the cloud get the same map
+        for name in ("cloud", "cloud_rot"):
+            A_other, residual = _affine_fit(getattr(p, name)[b].double().numpy(), getattr(s, name)[b].double().numpy())
+            assert residual < 1e-5 and np.allclose(A_other, A, atol=1e-5)
+        # one factor along the object's axis, another across it, both in [1/1.5, 1.5]
+        assert np.allclose(A, A.T, atol=1e-5)
+        values, vectors = np.linalg.eigh(A)
+        assert 1 / 1.5 - 1e-5 < values.min() and values.max() < 1.5 + 1e-5
+        lone = int(np.argmax(np.abs(values - np.median(values))))
+        assert abs(abs(vectors[:, lone] @ shards.axis[idx[b]]) - 1) < 1e-4
+        factors.append(values)
+    assert np.ptp(np.concatenate(factors)) > 0.1  # not the identity
+    with pytest.raises(ParameterError, match="stretch"):
+        ShardSampler(with_views, stretch=0.5, **kw)
+    with pytest.raises(ParameterError, match="T_world_obj"):
+        ShardSampler(dataclasses.replace(with_views, axis=None), stretch=1.5, **kw)
+
+
 def test_sensor_noise_makes_holes_and_jitter_and_keeps_the_rest_of_the_batch(shards):
 
     noise = SensorNoise(sigma_m=0.002, holes=2, hole_radius_m=0.03)

@@ -230,6 +230,11 @@ class TrainConfig:
     cross_view: bool = False
     """The contrastive copy is a second camera view of the same object (``DataConfig.second_view``)
     instead of a rotated copy of the same view, so positives differ in which points are missing."""
+    stretch: float = 1.0
+    """Largest factor by which each training object is stretched along its axis and, independently,
+    across it, at batch time (log-uniform in [1/stretch, stretch]; 1.0 = off): a mug then takes
+    proportions nearer a bowl's or a bottle's, so the context features must tell a handle or a rim
+    apart from the body it sits on."""
     cloud_points: int = 1000
     """Cloud points per training sample."""
     queries_per_class: int = 750
@@ -252,6 +257,8 @@ class TrainConfig:
                 raise ParameterError(f"TrainConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.occupancy_steps < 0:
             raise ParameterError("occupancy_steps must be >= 0")
+        if self.stretch < 1.0:
+            raise ParameterError(f"stretch must be >= 1 (1 = off), got {self.stretch}")
         if self.contrast_temperature <= 0:
             raise ParameterError(f"contrast_temperature must be > 0, got {self.contrast_temperature}")
         if not 1 <= self.contrast_anchors <= self.contrast_others + 1:

@@ -231,6 +231,8 @@ class ShardSet:
     seed: np.ndarray
     scale: np.ndarray
     cloud2: np.ndarray | None = None
+    axis: np.ndarray | None = None
+    """(S, 3) the object's axis of revolution in the stored frame, where the shards record the pose."""
 
     def __len__(self) -> int:
         return len(self.cloud)
@@ -249,7 +251,10 @@ def load_shards(folder: str | os.PathLike) -> ShardSet:
     keys = ["cloud", "queries", "category", "seed", "scale"]
     if all("cloud2" in p for p in parts):
         keys.append("cloud2")
-    return ShardSet(**{k: np.concatenate([p[k] for p in parts]) for k in keys})
+    arrays = {k: np.concatenate([p[k] for p in parts]) for k in keys}
+    if all("T_world_obj" in p for p in parts):
+        arrays["axis"] = np.concatenate([p["T_world_obj"][:, :3, 2] for p in parts])
+    return ShardSet(**arrays)
 
 
 def random_rotations(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -284,7 +289,8 @@ class ShardSampler:
     (``seed``, ``step``)."""
 
     def __init__(self, shards: ShardSet, *, batch_size: int, cloud_points: int, queries_per_class: int,
-                 seed: int, cross_view: bool = False, sensor_noise: SensorNoise = SensorNoise()) -> None:
+                 seed: int, cross_view: bool = False, sensor_noise: SensorNoise = SensorNoise(),
+                 stretch: float = 1.0) -> None:
         if queries_per_class > shards.queries_per_class:
             raise ParameterError(f"queries_per_class {queries_per_class} exceeds the "
                                  f"{shards.queries_per_class} stored per sample")
@@ -300,6 +306,12 @@ class ShardSampler:
                                  "(DataConfig.second_view=True); regenerate the data")
         self.cross_view = cross_view
         self.sensor_noise = sensor_noise.validate()
+        if stretch < 1.0:
+            raise ParameterError(f"stretch must be >= 1 (1 = off), got {stretch}")
+        if stretch > 1.0 and shards.axis is None:
+            raise ParameterError("stretched batches need shards that record each object's pose "
+                                 "(T_world_obj); regenerate the data")
+        self.stretch = stretch
 
     def batch(self, step: int) -> Batch:
         rng = np.random.default_rng([self.seed, step])
@@ -315,6 +327,10 @@ class ShardSampler:
         noise_rng = np.random.default_rng([self.seed, step, 1])
         if self.sensor_noise.active:
             cloud = self.sensor_noise.apply(cloud, noise_rng)
+        stretch = self._stretch_maps(idx, np.random.default_rng([self.seed, step, 2]))
+        if stretch is not None:
+            cloud = np.einsum("bij,bnj->bni", stretch, cloud)
+            queries = np.einsum("bij,bnj->bni", stretch, queries)
         R1 = random_rotations(rng, B)
         R2 = random_rotations(rng, B)
         cloud = np.einsum("bij,bnj->bni", R1, cloud)
@@ -329,7 +345,23 @@ class ShardSampler:
             other = self.shards.cloud2[idx[:, None], c2_idx].astype(np.float64)
             if self.sensor_noise.active:
                 other = self.sensor_noise.apply(other, noise_rng)
+            if stretch is not None:
+                other = np.einsum("bij,bnj->bni", stretch, other)
             other = np.einsum("bij,bnj->bni", R1, other) - centre
         f32 = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
         return Batch(f32(cloud), f32(queries), f32(labels), f32(np.einsum("bij,bnj->bni", R2, other)),
                      f32(np.einsum("bij,bnj->bni", R2, queries)), f32(R2))
+
+    def _stretch_maps(self, idx: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        """(B, 3, 3) linear maps that stretch each sample's object along its axis and across it by
+        independent log-uniform factors in [1/stretch, stretch]; None when off. Occupancy labels
+        hold under any invertible linear map of cloud and queries together. Drawn from a stream of
+        their own, so the rest of the batch is the same with and without them."""
+        if self.stretch == 1.0:
+            return None
+        log_s = np.log(self.stretch)
+        along, across = np.exp(rng.uniform(-log_s, log_s, (2, len(idx))))
+        axis = self.shards.axis[idx]
+        axis = axis / np.linalg.norm(axis, axis=1, keepdims=True)
+        outer = np.einsum("bi,bj->bij", axis, axis)
+        return across[:, None, None] * np.eye(3) + (along - across)[:, None, None] * outer

@@ -101,7 +101,8 @@ def data_sampler(cfg: TrainConfig, data_root: Path, split: str, *, cloud_fn: Clo
     shards = load_shards(generate_shards(data, data_root, cloud_fn=cloud_fn, progress=progress))
     return ShardSampler(shards, batch_size=cfg.batch_size, cloud_points=cfg.cloud_points,
                         queries_per_class=cfg.queries_per_class, seed=cfg.seed if split == "train" else cfg.seed + 1,
-                        cross_view=cfg.cross_view, sensor_noise=cfg.sensor_noise if split == "train" else SensorNoise())
+                        cross_view=cfg.cross_view, sensor_noise=cfg.sensor_noise if split == "train" else SensorNoise(),
+                        stretch=cfg.stretch if split == "train" else 1.0)
 
 
 @torch.no_grad()
