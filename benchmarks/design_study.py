@@ -52,6 +52,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_wide": r(elndf, elndf=r(elndf.elndf, channels=64)),
         "elndf_context": elndf_context,
         "elndf_stretch": r(elndf_context, stretch=1.5),
+        "elndf_stretch2": r(elndf_context, stretch=2.0),
     }
 
 
@@ -61,7 +62,7 @@ class Study:
 
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
-    elndf_wide, elndf_context, elndf_stretch)."""
+    elndf_wide, elndf_context, elndf_stretch, elndf_stretch2)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
