@@ -323,14 +323,15 @@ class ShardSampler:
         q_idx = np.concatenate([q_occ, q_free], axis=1)
         cloud = self.shards.cloud[idx[:, None], c_idx].astype(np.float64)
         queries = self.shards.queries[idx[:, None], q_idx].astype(np.float64)
-        # Corruption draws from a stream of its own, so the rest of the batch does not change with it.
-        noise_rng = np.random.default_rng([self.seed, step, 1])
-        if self.sensor_noise.active:
-            cloud = self.sensor_noise.apply(cloud, noise_rng)
+        # The sensor sees the stretched object, so the noise comes after the stretch.
         stretch = self._stretch_maps(idx, np.random.default_rng([self.seed, step, 2]))
         if stretch is not None:
             cloud = np.einsum("bij,bnj->bni", stretch, cloud)
             queries = np.einsum("bij,bnj->bni", stretch, queries)
+        # Corruption draws from a stream of its own, so the rest of the batch does not change with it.
+        noise_rng = np.random.default_rng([self.seed, step, 1])
+        if self.sensor_noise.active:
+            cloud = self.sensor_noise.apply(cloud, noise_rng)
         R1 = random_rotations(rng, B)
         R2 = random_rotations(rng, B)
         cloud = np.einsum("bij,bnj->bni", R1, cloud)
@@ -343,10 +344,10 @@ class ShardSampler:
         if self.cross_view:  # drawn last, so the other batch contents do not change with the flag
             c2_idx = np.argsort(rng.random((B, self.shards.cloud2.shape[1])), axis=1)[:, : self.cloud_points]
             other = self.shards.cloud2[idx[:, None], c2_idx].astype(np.float64)
-            if self.sensor_noise.active:
-                other = self.sensor_noise.apply(other, noise_rng)
             if stretch is not None:
                 other = np.einsum("bij,bnj->bni", stretch, other)
+            if self.sensor_noise.active:
+                other = self.sensor_noise.apply(other, noise_rng)
             other = np.einsum("bij,bnj->bni", R1, other) - centre
         f32 = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
         return Batch(f32(cloud), f32(queries), f32(labels), f32(np.einsum("bij,bnj->bni", R2, other)),
