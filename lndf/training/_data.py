@@ -324,7 +324,7 @@ class ShardSampler:
         cloud = self.shards.cloud[idx[:, None], c_idx].astype(np.float64)
         queries = self.shards.queries[idx[:, None], q_idx].astype(np.float64)
         # The sensor sees the stretched object, so the noise comes after the stretch.
-        stretch = self._stretch_maps(idx, np.random.default_rng([self.seed, step, 2]))
+        stretch = self._stretch_maps(idx, step)
         if stretch is not None:
             cloud = np.einsum("bij,bnj->bni", stretch, cloud)
             queries = np.einsum("bij,bnj->bni", stretch, queries)
@@ -353,7 +353,7 @@ class ShardSampler:
         return Batch(f32(cloud), f32(queries), f32(labels), f32(np.einsum("bij,bnj->bni", R2, other)),
                      f32(np.einsum("bij,bnj->bni", R2, queries)), f32(R2))
 
-    def _stretch_maps(self, idx: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+    def _stretch_maps(self, idx: np.ndarray, step: int) -> np.ndarray | None:
         """(B, 3, 3) linear maps that stretch each sample's object along its axis and across it by
         independent log-uniform factors in [1/stretch, stretch]; None when off. Occupancy labels
         hold under any invertible linear map of cloud and queries together. Drawn from a stream of
@@ -361,8 +361,8 @@ class ShardSampler:
         if self.stretch == 1.0:
             return None
         log_s = np.log(self.stretch)
+        rng = np.random.default_rng([self.seed, step, 2])
         along, across = np.exp(rng.uniform(-log_s, log_s, (2, len(idx))))
-        axis = self.shards.axis[idx]
-        axis = axis / np.linalg.norm(axis, axis=1, keepdims=True)
+        axis = self.shards.axis[idx]  # a rotation's column: unit already
         outer = np.einsum("bi,bj->bij", axis, axis)
         return across[:, None, None] * np.eye(3) + (along - across)[:, None, None] * outer
