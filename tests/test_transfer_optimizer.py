@@ -280,3 +280,51 @@ def test_bad_inputs(mug_cloud):
         PoseOptimizerConfig(demo_target="max").validate()
     with pytest.raises(ParameterError, match=r"\(K, Q, D\)"):
         optimise_query_pose(model, cloud, q, np.zeros((2, 3, 50, 8)))
+
+
+def test_size_matched_field_finds_the_grasp_on_a_resized_copy(mug_cloud):
+    """A copy of the demo mug 1.4x larger, then moved. Read through ``SizeMatched`` (cloud and
+    points scaled back about the copy's centroid) its field is the demo's, moved; the optimiser
+    then finds the demo's rim grasp carried over by the similarity (the same rotation; the query
+    set's centroid scaled about the object's), about twice as close as on the metric field."""
+    from lndf.transfer._optimizer import target_descriptors
+    from lndf.transfer._transfer import SizeMatched, rms_radius_m
+
+    obj, cloud = mug_cloud
+    model = KeypointField()
+    queries = grasp_query_set("mug_rack", 300, seed=0).points
+    T_demo_tcp = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, obj.landmarks["rim"]["radius"], obj.landmarks["height_m"]])
+    target = target_descriptors(model, [cloud], [transform_points(T_demo_tcp, queries)], cloud_points=len(cloud))
+    centre = cloud.mean(axis=0)
+    T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
+    big = transform_points(T_move, centre + 1.4 * (cloud - centre))
+    factor = rms_radius_m(cloud) / rms_radius_m(big)
+    assert factor == pytest.approx(1 / 1.4)
+    sized_model = SizeMatched(model, big.mean(axis=0), factor)
+
+    points = np.random.default_rng(4).normal(big.mean(axis=0), 0.05, size=(50, 3))
+    f32 = dict(dtype=torch.float32)
+    seen = sized_model.query(sized_model.encode(torch.as_tensor(big, **f32)[None]), torch.as_tensor(points, **f32)[None])
+    back = transform_points(invert_T(T_move), big.mean(axis=0) + factor * (points - big.mean(axis=0)))
+    demo = model.query(model.encode(torch.as_tensor(cloud, **f32)[None]), torch.as_tensor(back, **f32)[None])
+    np.testing.assert_allclose(seen.descriptors.numpy(), demo.descriptors.numpy(), atol=1e-4)
+
+    cfg = PoseOptimizerConfig(n_init=12, iterations=150, lr=0.02, energy="cos", cloud_points=len(cloud), seed=0,
+                              coarse_candidates=1000, refine_iterations=60)
+    expected_R = T_move[:3, :3] @ T_demo_tcp[:3, :3]
+    # The query set stays rigid while the object grew: what the similarity carries over is the
+    # set's centroid, not the TCP beside it.
+    c_q = queries.mean(axis=0)
+    centroid_demo = transform_points(T_demo_tcp, c_q[None])[0]
+    expected_p = transform_points(T_move, (centre + 1.4 * (centroid_demo - centre))[None])[0] - expected_R @ c_q
+
+    def error(result):
+        return (np.linalg.norm(result.T_world_query[:3, 3] - expected_p),
+                rotation_angle_deg(result.T_world_query[:3, :3], expected_R))
+
+    sized = error(optimise_query_pose(sized_model, big, queries, target, cfg))
+    metric = error(optimise_query_pose(model, big, queries, target, cfg))
+    # Measured: 16 mm / 0.9 deg through SizeMatched, 30 mm / 0.8 deg on the metric field (a
+    # rigid query set cannot match a resized object exactly either way).
+    assert sized[0] < 0.022 and sized[1] < 5.0
+    assert metric[0] > 1.4 * sized[0]

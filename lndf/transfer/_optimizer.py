@@ -105,6 +105,12 @@ class PoseOptimizerConfig:
     """How the demos' descriptors make the target: their mean at each query point (the
     reference), or each demo's own, a pose's energy being that of the demo it matches best
     (``Transferer`` passes the optimiser the (K, Q, D) stack of its K demos either way)."""
+    size_match: float = 0.0
+    """Size-invariant matching across objects (a similarity, as in EquivAct's SIM(3)): ``Transferer``
+    computes the observed object's field on a copy scaled about its centroid by (the demo clouds'
+    median RMS radius / its own)^size_match and reads it at the correspondingly scaled points,
+    while the query set keeps its metric size (0: off; 1: the object takes the demos' size).
+    Measured and left off: docs/model.md."""
     seed: int = 0
 
     @classmethod
@@ -161,6 +167,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
         if self.cache_components < 0:
             raise ParameterError(f"cache_components must be >= 0, got {self.cache_components}")
+        if not 0 <= self.size_match <= 2:
+            raise ParameterError(f"size_match must be in [0, 2], got {self.size_match}")
         if not 8 <= self.cache_resolution <= 160:
             raise ParameterError(f"cache_resolution must be 8-160, got {self.cache_resolution}")
         return self

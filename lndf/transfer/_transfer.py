@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
+import torch
 
 from lndf.errors import ParameterError
 from lndf.geometry import invert_T, transform_points
@@ -67,6 +68,32 @@ def optimizer_config_for(method: str, task: str, kind: str, **overrides) -> Pose
     else:
         raise ParameterError(f"no descriptor optimiser for method {method!r}")
     return replace(cfg, **overrides)
+
+
+def rms_radius_m(cloud_world: np.ndarray) -> float:
+    """Root-mean-square distance of a cloud's points from their centroid: its size, whatever its pose."""
+    cloud = np.asarray(cloud_world, dtype=np.float64)
+    return float(np.sqrt(((cloud - cloud.mean(axis=0)) ** 2).sum(axis=1).mean()))
+
+
+class SizeMatched(torch.nn.Module):
+    """A descriptor network that sees every cloud, and the points it is read at, scaled by
+    ``factor`` about ``centre_m``: the field of a resized copy, in the original's coordinates."""
+
+    def __init__(self, model: torch.nn.Module, centre_m: np.ndarray, factor: float):
+        super().__init__()
+        self.model, self.factor = model, float(factor)
+        self.register_buffer("centre_m", torch.as_tensor(np.asarray(centre_m), dtype=torch.float32))
+
+    def _scaled(self, points: torch.Tensor) -> torch.Tensor:
+        centre = self.centre_m.to(points.device, points.dtype)
+        return centre + self.factor * (points - centre)
+
+    def encode(self, cloud: torch.Tensor):
+        return self.model.encode(self._scaled(cloud))
+
+    def query(self, latent, points: torch.Tensor):
+        return self.model.query(latent, self._scaled(points))
 
 
 @dataclass
@@ -145,6 +172,8 @@ class Transferer:
                 raise ParameterError(f"demos {missing} of task {task!r} have no placement")
             self.sets["place"] = place_query_set(task, n_query, seed)
         self.demo_tcp_poses = [np.asarray(d.T_world_tcp_grasp, dtype=np.float64) for d in demos]
+        self.demo_size_m = float(np.median([rms_radius_m(d.cloud_world) for d in demos]))
+        """The demo clouds' median RMS radius: the size ``size_match`` scales an observed object to."""
         self.demo_motions = ([d.T_world_obj_place @ invert_T(d.T_world_obj_start) for d in demos] if spec.has_place else [])
         """Per demo, the motion that carried the object from where it was observed to the fixture."""
         self.model = None
@@ -189,7 +218,12 @@ class Transferer:
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
             # The optimiser makes the target from the stack as cfg.demo_target says (the mean: ``targets``).
-            res = optimise_query_pose(self.model, cloud_world, qs.points, self.demo_descriptors[kind], cfg)
+            model = self.model
+            if cfg.size_match > 0:
+                cloud = np.asarray(cloud_world, dtype=np.float64)
+                factor = (self.demo_size_m / rms_radius_m(cloud)) ** cfg.size_match
+                model = SizeMatched(self.model, cloud.mean(axis=0), factor)
+            res = optimise_query_pose(model, cloud_world, qs.points, self.demo_descriptors[kind], cfg)
             pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
                               iterations=res.iterations, stage_seconds=res.stage_seconds)
         if kind == "place":
