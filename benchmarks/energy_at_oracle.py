@@ -52,6 +52,9 @@ class Args:
     """Network checkpoint (default: the method's shipped one)."""
     split: Literal["test", "val"] = "test"
     """Test objects from the test split or the validation seeds (as ``lndf eval column --split``)."""
+    sink_m: tuple[float, ...] = ()
+    """Placements only: also score the first oracle placement lowered by each of these distances
+    (metres), to see whether the energy prefers the object sunk into the fixture."""
 
 
 def main(args: Args) -> None:
@@ -60,7 +63,7 @@ def main(args: Args) -> None:
 
     from lndf.demos import grasp_candidates, placement_candidates
     from lndf.evaluation import TrialSpec, sample_world
-    from lndf.geometry import invert_T
+    from lndf.geometry import invert_T, make_T
     from lndf.tasks import get_task
     from lndf.transfer import query_pose_energies
     from lndf.transfer import make_transferer, optimizer_config_for
@@ -83,6 +86,7 @@ def main(args: Args) -> None:
                                        split=args.split))
         try:
             T_obj = world.pose.T_world_obj
+            sunk = []
             if args.step == "grasp":
                 seed = world.method_seed
                 pred = transferer.grasp(world.cloud_world, seed=seed)
@@ -92,14 +96,17 @@ def main(args: Args) -> None:
                 pred = transferer.place(world.cloud_world, seed=seed)
                 # A valid placement C of the object is reached by the motion C @ T_obj^-1; the query
                 # frame that motion lands on the fixture frame sits here on the observed object.
-                cands = [invert_T(C @ invert_T(T_obj)) @ qs.T_world_frame
-                         for C in placement_candidates(world.sim_obj, task.place_kind)]
+                placements = placement_candidates(world.sim_obj, task.place_kind)
+                cands = [invert_T(C @ invert_T(T_obj)) @ qs.T_world_frame for C in placements]
+                sunk = [invert_T(make_T(np.eye(3), [0.0, 0.0, -dz]) @ placements[0] @ invert_T(T_obj)) @ qs.T_world_frame
+                        for dz in args.sink_m] if placements else []
             if not cands:
                 print(f"{i:5d} skipped: the oracle has no valid {args.step} for this object")
                 continue
             cfg = optimizer_config_for(args.method, args.task, args.step, seed=seed, **transferer.overrides)
             e = query_pose_energies(transferer.model, world.cloud_world, qs.points, transferer.targets[args.step],
-                                    np.stack([pred.T_world_query, *cands]), cfg)
+                                    np.stack([pred.T_world_query, *cands, *sunk]), cfg)
+            e_sunk, e = e[len(e) - len(sunk):], e[:len(e) - len(sunk)]
         finally:
             world.scene.close()
         record = records.get(i, {}).get(args.step, {})
@@ -108,12 +115,19 @@ def main(args: Args) -> None:
         success = record.get("success") if abs(e_record - pred.energy) < 1e-3 else None
         verdict = "–" if success else ("search" if e[1:].min() < e[0] else "descriptor")
         rows.append({"trial": i, "success": success, "energy_found": float(e[0]), "energy_oracle": float(e[1:].min()),
-                     "verdict": verdict})
-        print(f"{i:5d} {str(success):>7s} {e_record:8.4f} {e[0]:8.4f} {e[1:].min():8.4f} {verdict:>10s}", flush=True)
+                     "verdict": verdict, "energy_first_oracle": float(e[1]), "energy_sunk": [float(x) for x in e_sunk]})
+        sunk_text = "".join(f"  {dz * 100:g} cm lower {x:.4f}" for dz, x in zip(args.sink_m, e_sunk))
+        print(f"{i:5d} {str(success):>7s} {e_record:8.4f} {e[0]:8.4f} {e[1:].min():8.4f} {verdict:>10s}{sunk_text}",
+              flush=True)
     failed = [r for r in rows if r["success"] is False]
     if rows:
         gap_all = statistics.median(r["energy_oracle"] - r["energy_found"] for r in rows)
         print(f"all {len(rows)} trials: median E_oracle - E_found {gap_all:+.4f}")
+        for k, dz in enumerate(args.sink_m):
+            sunk_median = statistics.median(r["energy_sunk"][k] for r in rows)
+            first_median = statistics.median(r["energy_first_oracle"] for r in rows)
+            print(f"  the first oracle placement {dz * 100:g} cm lower: median energy {sunk_median:.4f} "
+                  f"(as it is: {first_median:.4f})")
     for label, group in (("trials without a success label", [r for r in rows if r["success"] is None]),
                          ("failed trials", failed)):
         if group:
