@@ -27,6 +27,12 @@ def test_indices_are_distinct_occupied_points():
     assert all(len(set(row.tolist())) == 257 for row in idx)
     with pytest.raises(ParameterError):
         sample_contrast_indices(labels[:, :100], 256)
+    free = sample_contrast_indices(labels, 400, torch.Generator().manual_seed(0), free=True)
+    assert free.shape == (5, 401) and all(len(set(row.tolist())) == 401 for row in free)
+    picked = torch.gather(labels, 1, free)
+    assert picked.eq(0).sum(1).min() > 100, "with free, free-space queries are drawn too (at least 101 of 401 here)"
+    with pytest.raises(ParameterError, match="queries per sample"):
+        sample_contrast_indices(labels, 600, free=True)
 
 
 @pytest.mark.parametrize("batch", [1, 4, 7])

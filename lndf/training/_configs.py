@@ -224,6 +224,11 @@ class TrainConfig:
     points; 1 is the reference."""
     contrast_others: int = 256
     """Occupied points besides the anchor in each contrastive row (the reference: 256)."""
+    contrast_free: bool = False
+    """The contrastive rows draw their points from all queries, free space near and around the
+    object included, instead of the occupied ones only (the reference): a transfer reads the
+    descriptors mostly in free space (a gripper's box, a fixture's cylinder), where occupancy
+    alone shapes them."""
     target_offset_m: float = 0.002
     sensor_noise: SensorNoise = field(default_factory=SensorNoise)
     """Scan-like noise and holes added to the training clouds at batch time (off by default)."""

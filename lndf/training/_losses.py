@@ -38,15 +38,18 @@ def distance_targets(distances_m: torch.Tensor, offset_m: float = 0.002) -> torc
     return t / t.sum(dim=-1, keepdim=True)
 
 
-def sample_contrast_indices(labels: torch.Tensor, n_others: int, generator: torch.Generator | None = None) -> torch.Tensor:
-    """(B, 1 + n_others) distinct indices of occupied queries per sample; column 0 is the anchor."""
-    occupied = labels > 0.5
-    n_occ = occupied.sum(dim=1)
-    if int(n_occ.min()) < n_others + 1:
-        raise ParameterError(f"the contrastive loss needs {n_others + 1} occupied queries per sample, "
-                             f"a sample has {int(n_occ.min())}")
+def sample_contrast_indices(labels: torch.Tensor, n_others: int, generator: torch.Generator | None = None,
+                            free: bool = False) -> torch.Tensor:
+    """(B, 1 + n_others) distinct indices of occupied queries per sample (with ``free``: of any
+    queries, free space included); column 0 is the anchor."""
+    eligible = torch.ones_like(labels, dtype=torch.bool) if free else labels > 0.5
+    n_eligible = eligible.sum(dim=1)
+    if int(n_eligible.min()) < n_others + 1:
+        kind = "" if free else "occupied "
+        raise ParameterError(f"the contrastive loss needs {n_others + 1} {kind}queries per sample, "
+                             f"a sample has {int(n_eligible.min())}")
     keys = torch.rand(labels.shape, generator=generator, device="cpu").to(labels.device)
-    keys = torch.where(occupied, keys, torch.full_like(keys, 2.0))
+    keys = torch.where(eligible, keys, torch.full_like(keys, 2.0))
     return keys.argsort(dim=1)[:, : n_others + 1]
 
 

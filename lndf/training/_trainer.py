@@ -84,7 +84,8 @@ def training_step(model: nn.Module, batch: Batch, cfg: TrainConfig, stage: str, 
     B = batch.cloud.shape[0]
     out = model(torch.cat([batch.cloud, batch.cloud_rot]), torch.cat([batch.queries, batch.queries_rot]))
     occ = occupancy_bce(out.occupancy_logits, torch.cat([batch.labels, batch.labels]))
-    index = sample_contrast_indices(batch.labels, cfg.contrast_others, _generator(cfg.seed, step, 1))
+    index = sample_contrast_indices(batch.labels, cfg.contrast_others, _generator(cfg.seed, step, 1),
+                                    free=cfg.contrast_free)
     lat = contrastive_loss(out.descriptors[:B], out.descriptors[B:], batch.queries, index,
                            mode=cfg.loss, offset_m=cfg.target_offset_m, temperature=cfg.contrast_temperature,
                            anchors=cfg.contrast_anchors)
