@@ -104,8 +104,8 @@ def main(args: Args) -> None:
                 print(f"{i:5d} skipped: the oracle has no valid {args.step} for this object")
                 continue
             cfg = optimizer_config_for(args.method, args.task, args.step, seed=seed, **transferer.overrides)
-            e = query_pose_energies(transferer.model, world.cloud_world, qs.points, transferer.targets[args.step],
-                                    np.stack([pred.T_world_query, *cands, *sunk]), cfg)
+            e = query_pose_energies(transferer.field_model(world.cloud_world, cfg), world.cloud_world, qs.points,
+                                    transferer.targets[args.step], np.stack([pred.T_world_query, *cands, *sunk]), cfg)
             e_sunk, e = e[len(e) - len(sunk):], e[:len(e) - len(sunk)]
         finally:
             world.scene.close()

@@ -258,6 +258,17 @@ def test_elndf_transfers_with_the_same_interface(bottle_demos):
     np.testing.assert_allclose(sparse.targets["grasp"], expected, atol=1e-6)
     assert not np.allclose(sparse.targets["grasp"], tr.targets["grasp"], atol=1e-3), "the demos encoded from 300 points"
 
+    from lndf.transfer._optimizer import PoseOptimizerConfig
+    from lndf.transfer._transfer import SizeMatched, rms_radius_m
+
+    assert tr.field_model(cloud, PoseOptimizerConfig()) is net, "size_match off: the network itself"
+    sized = Transferer("bottle_shelf", demos, "elndf", net, n_query=100, optimizer_overrides={**fast, "size_match": 1.0})
+    assert sized.demo_size_m == pytest.approx(np.median([rms_radius_m(d.cloud_world) for d in demos]))
+    seen = sized.field_model(cloud, PoseOptimizerConfig(size_match=1.0))
+    assert isinstance(seen, SizeMatched) and seen.factor == pytest.approx(sized.demo_size_m / rms_radius_m(cloud))
+    R = sized.grasp(cloud).T_world_tcp[:3, :3]
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0
+
 
 def test_clearance_is_recorded_and_never_mixed_with_runs_without_it(tmp_path, bottle_demos, cheap_geom):
     cfg = dict(task="bottle_shelf", method="geom", pose="upright", test_class="bottle", demos=bottle_demos,

@@ -223,7 +223,8 @@ class TrainConfig:
     """Anchors per sample in the contrastive term, each scored against the same 1 + contrast_others
     points; 1 is the reference."""
     contrast_others: int = 256
-    """Occupied points besides the anchor in each contrastive row (the reference: 256)."""
+    """Points besides the anchor in each contrastive row, occupied ones unless ``contrast_free``
+    (the reference: 256)."""
     contrast_free: bool = False
     """The contrastive rows draw their points from all queries, free space near and around the
     object included, instead of the occupied ones only (the reference): a transfer reads the

@@ -218,18 +218,23 @@ class Transferer:
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
             # The optimiser makes the target from the stack as cfg.demo_target says (the mean: ``targets``).
-            model = self.model
-            if cfg.size_match > 0:
-                cloud = np.asarray(cloud_world, dtype=np.float64)
-                factor = (self.demo_size_m / rms_radius_m(cloud)) ** cfg.size_match
-                model = SizeMatched(self.model, cloud.mean(axis=0), factor)
-            res = optimise_query_pose(model, cloud_world, qs.points, self.demo_descriptors[kind], cfg)
+            res = optimise_query_pose(self.field_model(cloud_world, cfg), cloud_world, qs.points,
+                                      self.demo_descriptors[kind], cfg)
             pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
                               iterations=res.iterations, stage_seconds=res.stage_seconds)
         if kind == "place":
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
         return apply_clearance(pred, cloud_world, self.fixture, qs.T_world_frame, self.clearance)
+
+    def field_model(self, cloud_world: np.ndarray, cfg: PoseOptimizerConfig):
+        """The network whose field of ``cloud_world`` the optimiser reads: the model itself, or
+        with ``cfg.size_match`` the model seeing the cloud resized toward the demos' size."""
+        if cfg.size_match <= 0:
+            return self.model
+        cloud = np.asarray(cloud_world, dtype=np.float64)
+        factor = (self.demo_size_m / rms_radius_m(cloud)) ** cfg.size_match
+        return SizeMatched(self.model, cloud.mean(axis=0), factor)
 
     def _geom_registration(self, cloud_world: np.ndarray, seed: int) -> GeomResult:
         """One registration per demo serves both the grasp and the placement of a cloud: the
