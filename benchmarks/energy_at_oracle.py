@@ -98,8 +98,8 @@ def main(args: Args) -> None:
                 # frame that motion lands on the fixture frame sits here on the observed object.
                 placements = placement_candidates(world.sim_obj, task.place_kind)
                 cands = [invert_T(C @ invert_T(T_obj)) @ qs.T_world_frame for C in placements]
-                sunk = [invert_T(make_T(np.eye(3), [0.0, 0.0, -dz]) @ placements[0] @ invert_T(T_obj)) @ qs.T_world_frame
-                        for dz in args.sink_m] if placements else []
+                lowered = [make_T(np.eye(3), [0.0, 0.0, -dz]) @ placements[0] for dz in args.sink_m] if placements else []
+                sunk = [invert_T(C @ invert_T(T_obj)) @ qs.T_world_frame for C in lowered]
             if not cands:
                 print(f"{i:5d} skipped: the oracle has no valid {args.step} for this object")
                 continue
@@ -123,9 +123,10 @@ def main(args: Args) -> None:
     if rows:
         gap_all = statistics.median(r["energy_oracle"] - r["energy_found"] for r in rows)
         print(f"all {len(rows)} trials: median E_oracle - E_found {gap_all:+.4f}")
+        if args.sink_m:
+            first_median = statistics.median(r["energy_first_oracle"] for r in rows)
         for k, dz in enumerate(args.sink_m):
             sunk_median = statistics.median(r["energy_sunk"][k] for r in rows)
-            first_median = statistics.median(r["energy_first_oracle"] for r in rows)
             print(f"  the first oracle placement {dz * 100:g} cm lower: median energy {sunk_median:.4f} "
                   f"(as it is: {first_median:.4f})")
     for label, group in (("trials without a success label", [r for r in rows if r["success"] is None]),
