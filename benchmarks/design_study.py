@@ -38,9 +38,11 @@ from lndf.training import train
 def candidates() -> dict[str, TrainConfig]:
     """Every candidate is the ``cpu`` recipe of its network with one change. E-L-NDF's recipe is
     the study's winners: ``elndf_xview`` (two camera views contrasted; ``elndf`` is it with a
-    rotated copy) and then ``elndf_context`` (it with two context blocks, the recipe now)."""
-    lndf_cpu, elndf_context = get_config("cpu", "lndf"), get_config("cpu", "elndf")
+    rotated copy), then ``elndf_context`` (it with two context blocks) and then ``elndf_free``
+    (it with free-space queries in the contrast, the recipe now)."""
+    lndf_cpu, elndf_free = get_config("cpu", "lndf"), get_config("cpu", "elndf")
     r = dataclasses.replace
+    elndf_context = r(elndf_free, contrast_free=False)
     elndf = r(elndf_context, elndf=r(elndf_context.elndf, context_blocks=0))
     return {
         "control": lndf_cpu,
@@ -53,7 +55,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_context": elndf_context,
         "elndf_stretch": r(elndf_context, stretch=1.5),
         "elndf_stretch2": r(elndf_context, stretch=2.0),
-        "elndf_free": r(elndf_context, contrast_free=True),
+        "elndf_free": elndf_free,
     }
 
 

@@ -328,10 +328,12 @@ def _cpu(model: str) -> TrainConfig:
     # view, which also asks the same point to look the same when other points are missing: in the
     # design study (docs/model.md) that beat the rotated copy on every correspondence metric.
     # Its two context blocks (a wider, dilated neighbourhood) cut the validation correspondence
-    # errors across instances and categories by a fifth in the same 30 minutes.
+    # errors across instances and categories by a fifth in the same 30 minutes. Its contrastive
+    # rows also draw free-space queries, where a transfer reads the descriptors (the gripper's
+    # box, the fixture's disc): that won the validation Table I, 293 of 480 trials against 262.
     contrast = dict(contrast_weight=1.0, contrast_anchors=64)
     per_model = {"lndf": dict(steps=4000, **contrast), "ndf": {"steps": 1800},
-                 "elndf": dict(steps=4000, cross_view=True, **contrast)}[model]
+                 "elndf": dict(steps=4000, cross_view=True, contrast_free=True, **contrast)}[model]
     data = DataConfig(objects_per_category=1000, views_per_object=1, second_view=model == "elndf")
     val_data = dataclasses.replace(TrainConfig().val_data, second_view=model == "elndf")
     return TrainConfig(
