@@ -56,6 +56,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_stretch": r(elndf_context, stretch=1.5),
         "elndf_stretch2": r(elndf_context, stretch=2.0),
         "elndf_free": elndf_free,
+        "elndf_free_t05": r(elndf_free, contrast_temperature=0.5),
     }
 
 
@@ -65,7 +66,7 @@ class Study:
 
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
-    elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free)."""
+    elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free, elndf_free_t05)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
