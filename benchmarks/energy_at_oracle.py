@@ -125,10 +125,10 @@ def main(args: Args) -> None:
         print(f"all {len(rows)} trials: median E_oracle - E_found {gap_all:+.4f}")
         if args.sink_m:
             first_median = statistics.median(r["energy_first_oracle"] for r in rows)
-        for k, dz in enumerate(args.sink_m):
-            sunk_median = statistics.median(r["energy_sunk"][k] for r in rows)
-            print(f"  the first oracle placement {dz * 100:g} cm lower: median energy {sunk_median:.4f} "
-                  f"(as it is: {first_median:.4f})")
+            for k, dz in enumerate(args.sink_m):
+                sunk_median = statistics.median(r["energy_sunk"][k] for r in rows)
+                print(f"  the first oracle placement {dz * 100:g} cm lower: median energy {sunk_median:.4f} "
+                      f"(as it is: {first_median:.4f})")
     for label, group in (("trials without a success label", [r for r in rows if r["success"] is None]),
                          ("failed trials", failed)):
         if group:
