@@ -97,3 +97,24 @@ def test_scene_cloud_is_segmented_and_occluded():
         from scipy.spatial import cKDTree
 
         assert np.percentile(cKDTree(occluded).query(gl)[0], 99) < 1e-5
+
+
+def test_mesh_file_is_decomposed_once_whatever_its_scale(tmp_path):
+    """A user mesh's coacd hulls are computed on the file's mesh and scaled with the object, so
+    trials at different sampled scales reuse one cached decomposition."""
+    from lndf.objects import ObjectRef
+    from lndf.objects._decompose import default_cache_dir
+
+    path = tmp_path / "block.stl"
+    block = trimesh.creation.box([0.05, 0.03, 0.08])
+    block.apply_translation([0, 0, 0.04])
+    block.export(path)
+    cache = default_cache_dir()
+    before = set(cache.glob("*.npz")) if cache.exists() else set()
+    small, large = (SimObject.from_ref(ObjectRef.from_file(path, scale)) for scale in (0.9, 1.1))
+    assert len(set(cache.glob("*.npz")) - before) == 1
+    for sim, scale in ((small, 0.9), (large, 1.1)):
+        extents = np.ptp(np.vstack([h.vertices for h in sim.hulls]), axis=0)
+        # (the import may turn the block to its guessed up axis: compare sorted extents)
+        assert np.allclose(np.sort(sim.mesh.extents), scale * np.array([0.03, 0.05, 0.08]), atol=1e-9)
+        assert np.allclose(extents, sim.mesh.extents, atol=2e-3)

@@ -178,14 +178,18 @@ class SimObject:
         if ref.kind == "procedural" and ref.handle is None:
             return SimObject.from_procedural(make_object(str(ref.category), int(ref.seed)), float(ref.scale))
         mesh, _, handle, procedural = ref.build_parts(base_dir, dataset_dir)
-        hulls, landmarks = None, None
+        landmarks = None
         if procedural is not None:
             hulls = revolved_convex_parts(procedural) + handle_hulls(handle)
-            for h in hulls:
-                h.apply_scale(float(ref.scale))
             # The body's landmarks hold; the handle is the attached one (what the oracle grasps).
             landmarks = dict(procedural.landmarks, handle=handle.to_json(),
                              max_radius_m=float(np.max(np.linalg.norm(mesh.vertices[:, :2], axis=1))))
+        else:
+            # coacd's cache is keyed on the mesh it is given: decomposing the unscaled mesh and
+            # scaling its hulls pays for coacd once per file, not once per sampled scale.
+            hulls = collision_hulls(mesh)
+        for h in hulls:
+            h.apply_scale(float(ref.scale))
         mesh.apply_scale(float(ref.scale))
         sim = SimObject.from_mesh(mesh, ref.object_id, hulls)
         sim.category, sim.scale = ref.category, float(ref.scale)
