@@ -10,7 +10,8 @@ object, imported as ``lndf eval column --objects`` imports it (units, up axis, c
 
 Every (task, folder, pose, method) is one column of ``lndf eval column``, all run through one
 pool of workers, resumable (a rerun only runs the missing trials). Writes ``table.md`` (overall
-success with grasp / place, and the trials) and ``bars.png`` under ``--out``.
+success with grasp / place, and the trials; then each mesh's successes) and ``bars.png`` under
+``--out``.
 
     .venv/bin/python scripts/real_meshes.py --meshes /path/to/scans --trials 50
 """
@@ -26,7 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import tyro
 
-from lndf.evaluation import EvalConfig, evaluate_many, gather
+from lndf.evaluation import EvalConfig, evaluate_many, gather, read_records
 from lndf.objects._formats import mesh_files
 from lndf.tasks import MethodName, PoseKind
 
@@ -86,6 +87,23 @@ def render(cfgs: list[EvalConfig], summaries: list[dict | None]) -> str:
     return "\n".join(lines)
 
 
+def by_object(cfgs: list[EvalConfig]) -> str:
+    """Successes / trials of each mesh in each column: which scans a method fails on."""
+    lines = ["| method | pose | task / folder | successes by mesh |", "|---|---|---|---|"]
+    for c in cfgs:
+        records = [r for r in read_records(Path(c.out) / "trials.jsonl").values() if r["trial"] < c.trials]
+        if not records:
+            continue
+        paths = sorted({Path(r["object"]["mesh_file"]) for r in records})
+        # Files resolved from links can share a name (model.obj): then their folder names them.
+        unique = len({p.stem for p in paths}) == len(paths)
+        label = {p: p.stem if unique else f"{p.parent.name}/{p.name}" for p in paths}
+        won = {p: [int(r["overall"]) for r in records if Path(r["object"]["mesh_file"]) == p] for p in paths}
+        cells = ", ".join(f"{label[p]} {sum(won[p])}/{len(won[p])}" for p in paths)
+        lines.append(f"| {c.method} | {c.pose} | {c.task} / {c.objects_dir.name} | {cells} |")
+    return "\n".join(lines)
+
+
 def plot(cfgs: list[EvalConfig], summaries: list[dict | None], path: Path) -> None:
     matplotlib.use("Agg")
     heads = list(dict.fromkeys(f"{c.task}\n{c.objects_dir.name}" for c in cfgs))
@@ -114,7 +132,7 @@ def main(cfg: RealMeshes) -> None:
         evaluate_many(cfgs, cfg.workers)
     summaries = [gather(c) for c in cfgs]
     cfg.out.mkdir(parents=True, exist_ok=True)
-    table = render(cfgs, summaries)
+    table = render(cfgs, summaries) + "\n\n" + by_object(cfgs)
     tmp = cfg.out / "table.md.tmp"
     tmp.write_text(table + "\n")
     tmp.replace(cfg.out / "table.md")
