@@ -11,7 +11,11 @@ poses are what an ``lndf eval column --clearance`` run would have found: each tr
 (object, pose, observed cloud) is rebuilt from its seed, the recorded grasp and placement are
 cleared against that cloud and checked in physics again. The output folders are laid out (and
 their config.json written) as ``lndf eval suite --clearance --out OUT`` writes them, so the
-report, and any further trials, come from ``lndf eval`` itself.
+report, and any further trials, come from ``lndf eval`` itself. Columns on your own meshes
+(``--objects``) are re-judged the same way, e.g. those of ``scripts/real_meshes.py``:
+
+    .venv/bin/python benchmarks/rejudge_clearance.py --records runs/real --out runs/real_clearance --methods elndf
+    .venv/bin/python scripts/real_meshes.py --meshes SCANS --clearance --report-only --out runs/real_clearance
 
 Resumable (trials already in the output are skipped). Poses are recorded to 1e-6 m, so a replayed
 trial equals a fresh clearance run's except where a pose sits within a micrometre of a lattice
@@ -109,6 +113,7 @@ def main(args: Args) -> None:
         optional = lambda key: None if stored.get(key) is None else Path(stored[key])  # noqa: E731
         cfg = EvalConfig(task=stored["task"], method=stored["method"], pose=stored["pose"],
                          trials=max(records, default=0) + 1, out=out, test_class=stored["test_class"],
+                         objects_dir=optional("objects_dir"),
                          demos=optional("demos"), checkpoint=optional("checkpoint"), workers=1, seed=stored["seed"],
                          split=stored.get("split", "test"), clearance=True)
         source = dataclasses.replace(cfg, out=column, clearance=False)
@@ -119,7 +124,8 @@ def main(args: Args) -> None:
         logs[out] = open(out / "trials.jsonl", "a")
         for trial, record in sorted(records.items()):
             if trial not in done and (args.trials is None or trial < args.trials):
-                spec = TrialSpec(cfg.task, cfg.method, cfg.pose, trial, cfg.seed, cfg.test_class, None, cfg.split)
+                objects_dir = None if cfg.objects_dir is None else str(cfg.objects_dir)
+                spec = TrialSpec(cfg.task, cfg.method, cfg.pose, trial, cfg.seed, cfg.test_class, objects_dir, cfg.split)
                 jobs.append((out, spec, record))
     with ProcessPoolExecutor(max_workers=args.workers) as pool, tqdm(total=len(jobs), unit="trial") as bar:
         futures = {pool.submit(_rejudge, spec, record): out for out, spec, record in jobs}
