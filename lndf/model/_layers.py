@@ -60,7 +60,8 @@ class VNLinear(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # On a strided (transposed) input torch's Linear broadcasts the weight into one small
         # matrix product per vector (a batched matmul over every point); a contiguous copy makes
-        # it a single matrix product, which encodes a 2000-point cloud ~2x faster on the CPU.
+        # it a single matrix product (E-L-NDF encodes a transfer's 2000-point cloud in 0.055 s
+        # instead of 0.09 s on two threads; docs/model.md, "Its cost").
         return self.map(x.transpose(-1, -2).contiguous()).transpose(-1, -2)
 
 
