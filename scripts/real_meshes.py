@@ -50,6 +50,8 @@ class RealMeshes:
     """Trials a column (each draws one of the folder's meshes, a scale and a pose)."""
     workers: int = 2
     """Worker processes."""
+    checkpoint: Path | None = None
+    """Network checkpoint for the one method of --methods (default: the method's shipped one)."""
     clearance: bool = False
     """Move each predicted pose out of collision before the physics check (as ``--clearance``)."""
     out: Path = Path("runs/real")
@@ -63,8 +65,11 @@ def columns(cfg: RealMeshes) -> list[EvalConfig]:
     if not folders:
         raise SystemExit(f"{cfg.meshes}: no subfolder {', '.join(FOLDER_TASKS)} with mesh files in it; "
                          "put each object's mesh file in the subfolder named for its kind")
+    if cfg.checkpoint is not None and len(cfg.methods) != 1:
+        raise SystemExit(f"--checkpoint {cfg.checkpoint} is one network: give one method with it "
+                         f"(--methods {' '.join(cfg.methods)} names {len(cfg.methods)})")
     return [EvalConfig(task=task, method=method, pose=pose, trials=cfg.trials, objects_dir=cfg.meshes / folder,
-                       workers=cfg.workers, clearance=cfg.clearance,
+                       workers=cfg.workers, clearance=cfg.clearance, checkpoint=cfg.checkpoint,
                        out=cfg.out / f"{task}__{folder}" / pose / method)
             for folder in folders for task in FOLDER_TASKS[folder] for pose in cfg.poses for method in cfg.methods]
 

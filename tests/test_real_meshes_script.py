@@ -57,3 +57,16 @@ def test_a_folder_without_known_subfolders_is_refused(script, tmp_path):
     meshes = _meshes(tmp_path / "scans", {"cups": 1})
     with pytest.raises(SystemExit, match="mug, handled, bowl, bottle"):
         script.columns(script.RealMeshes(meshes=meshes))
+
+
+def test_a_checkpoint_needs_one_method(script, tmp_path):
+    meshes = _meshes(tmp_path / "scans", {"mug": 1})
+    with pytest.raises(SystemExit, match="give one method"):
+        script.columns(script.RealMeshes(meshes=meshes, methods=("elndf", "lndf"), checkpoint=tmp_path / "model.pt"))
+    from lndf.model import default_checkpoint_path
+
+    shipped = default_checkpoint_path("elndf")
+    cfgs = script.columns(script.RealMeshes(meshes=meshes, methods=("elndf",), checkpoint=shipped))
+    assert {c.checkpoint for c in cfgs} == {shipped}
+    for c in cfgs:
+        c.validate()
