@@ -28,6 +28,7 @@ import numpy as np
 import tyro
 
 from lndf.evaluation import EvalConfig, evaluate_many, gather, read_records
+from lndf.evaluation._runner import _atomic_write
 from lndf.objects._formats import mesh_files
 from lndf.tasks import MethodName, PoseKind
 
@@ -79,10 +80,17 @@ def _cell(summary: dict) -> str:
     return f"{summary['overall']:.2f} ({summary['grasp']:.2f}{place}, n={summary['trials']})"
 
 
-def render(cfgs: list[EvalConfig], summaries: list[dict | None]) -> str:
-    heads = list(dict.fromkeys(f"{c.task} / {c.objects_dir.name}" for c in cfgs))
+def _grid(cfgs: list[EvalConfig], summaries: list[dict | None], sep: str):
+    """Column heads (task, mesh folder), rows (method, pose) and each cell's summary."""
+    head = {id(c): f"{c.task}{sep}{c.objects_dir.name}" for c in cfgs}
+    heads = list(dict.fromkeys(head.values()))
     rows = list(dict.fromkeys((c.method, c.pose) for c in cfgs))
-    cell = {(c.method, c.pose, f"{c.task} / {c.objects_dir.name}"): s for c, s in zip(cfgs, summaries)}
+    cell = {(c.method, c.pose, head[id(c)]): s for c, s in zip(cfgs, summaries)}
+    return heads, rows, cell
+
+
+def render(cfgs: list[EvalConfig], summaries: list[dict | None]) -> str:
+    heads, rows, cell = _grid(cfgs, summaries, " / ")
     lines = ["| method | pose | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(heads)]
     for method, pose in rows:
         values = [cell.get((method, pose, h)) for h in heads]
@@ -111,15 +119,12 @@ def by_object(cfgs: list[EvalConfig]) -> str:
 
 def plot(cfgs: list[EvalConfig], summaries: list[dict | None], path: Path) -> None:
     matplotlib.use("Agg")
-    heads = list(dict.fromkeys(f"{c.task}\n{c.objects_dir.name}" for c in cfgs))
-    rows = list(dict.fromkeys((c.method, c.pose) for c in cfgs))
-    value = {(c.method, c.pose, f"{c.task}\n{c.objects_dir.name}"): (s or {}).get("overall", np.nan)
-             for c, s in zip(cfgs, summaries)}
+    heads, rows, cell = _grid(cfgs, summaries, "\n")
     fig, ax = plt.subplots(figsize=(2 + 1.6 * len(heads), 4))
     width = 0.8 / len(rows)
     for i, (method, pose) in enumerate(rows):
-        ax.bar(np.arange(len(heads)) + i * width, [value.get((method, pose, h), np.nan) for h in heads], width,
-               label=f"{method}, {pose}")
+        ax.bar(np.arange(len(heads)) + i * width, [(cell.get((method, pose, h)) or {}).get("overall", np.nan)
+                                                   for h in heads], width, label=f"{method}, {pose}")
     ax.set_xticks(np.arange(len(heads)) + 0.4 - width / 2, heads)
     ax.set_ylim(0, 1)
     ax.set_ylabel("overall success")
@@ -133,14 +138,10 @@ def plot(cfgs: list[EvalConfig], summaries: list[dict | None], path: Path) -> No
 
 def main(cfg: RealMeshes) -> None:
     cfgs = columns(cfg)
-    if not cfg.report_only:
-        evaluate_many(cfgs, cfg.workers)
-    summaries = [gather(c) for c in cfgs]
+    summaries = [gather(c) for c in cfgs] if cfg.report_only else evaluate_many(cfgs, cfg.workers)
     cfg.out.mkdir(parents=True, exist_ok=True)
     table = render(cfgs, summaries) + "\n\n" + by_object(cfgs)
-    tmp = cfg.out / "table.md.tmp"
-    tmp.write_text(table + "\n")
-    tmp.replace(cfg.out / "table.md")
+    _atomic_write(cfg.out / "table.md", table + "\n")
     plot(cfgs, summaries, cfg.out / "bars.png")
     print(table)
 
