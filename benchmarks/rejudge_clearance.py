@@ -115,8 +115,8 @@ def main(args: Args) -> None:
                          trials=max(records, default=0) + 1, out=out, test_class=stored["test_class"],
                          objects_dir=optional("objects_dir"),
                          demos=optional("demos"), checkpoint=optional("checkpoint"), workers=1, seed=stored["seed"],
-                         split=stored.get("split", "test"), clearance=True)
-        source = dataclasses.replace(cfg, out=column, clearance=False)
+                         split=stored.get("split", "test"), clearance=True, optimizer=("collision_weight=0",))
+        source = dataclasses.replace(cfg, out=column, clearance=False, optimizer=())
         if not runner._same_settings(stored["method_settings"], runner._method_settings(source)):
             raise SystemExit(f"{column} was run with another checkpoint or other transfer settings than this "
                              "checkout's; re-judging it here would mix two methods")

@@ -162,6 +162,7 @@ def test_generate_applies_optimizer_settings(tmp_path, bottle_demos):
 
     import lndf.evaluation._generate as gen
     from lndf.model import ELNDFConfig, ELNDFNet, save_checkpoint
+    from lndf.transfer import ClearanceConfig
 
     torch.manual_seed(0)
     ckpt = save_checkpoint(tmp_path / "tiny.pt", ELNDFNet(ELNDFConfig(channels=8, hidden_dim=16, decoder_blocks=1)))
@@ -170,8 +171,10 @@ def test_generate_applies_optimizer_settings(tmp_path, bottle_demos):
                              demos=bottle_demos, checkpoint=ckpt, workers=1, seed=5, max_attempts=1, optimizer=fast)
     report = gen.generate_dataset(cfg, progress=False)
     assert report.attempts == 1
+    # Generation clears its poses (the default), so the search pays for collisions too.
     assert gen._WORKER["transferer"].overrides == {"iterations": 5, "coarse_candidates": 50, "cache_resolution": 16,
-                                                   "refine_iterations": 1, "tolerance": 0.0}
+                                                   "refine_iterations": 1, "tolerance": 0.0,
+                                                   "collision_weight": ClearanceConfig().search_weight}
     grasp = gen._WORKER["transferer"].grasp(runner.load_task_demos("bottle_shelf", bottle_demos)[0].cloud_world)
     assert grasp.iterations == 5
     with pytest.raises(ParameterError, match="geom has no optimiser"):

@@ -35,8 +35,9 @@ class Transfer:
     seed: int = 0
     """Optimiser seed."""
     clearance: bool = True
-    """Move the predicted grasp and placement the shortest distance out of collision with the
-    observed cloud, the table and the fixture (False: use them as the method predicts them)."""
+    """Collision-aware transfer: the search avoids putting the gripper into the observed cloud
+    or the table and the object into the fixture, and a pose still in collision is moved the
+    shortest distance out of it (False: use the poses as the method predicts them)."""
 
     def run(self) -> int:
         # lazy: the library loads when the command runs, so `lndf --help` stays light

@@ -86,9 +86,11 @@ class EvalConfig:
     """Objects of --test-class from its "test" split, or "val": held-out train-split seeds that
     training never sees, for choosing between models."""
     clearance: bool = False
-    """Move each predicted grasp or placement the shortest distance out of collision with the
-    observed cloud, the table and the fixture before the physics check (off: the paper's
-    protocol, poses executed as predicted, as in the shipped Table I records)."""
+    """Collision-aware transfer: the field methods' search pays for putting the gripper into
+    the observed cloud or the table, or the object into the fixture, and each predicted grasp
+    or placement still in collision is moved the shortest distance out of it before the physics
+    check (off: the paper's protocol, poses executed as predicted, as in the shipped Table I
+    records)."""
     optimizer: tuple[str, ...] = ()
     """Transfer optimiser settings to change from the method's own, as FIELD=VALUE (the fields of
     lndf.transfer.PoseOptimizerConfig), e.g. --optimizer iterations=100 refine_points=300; field
@@ -127,7 +129,7 @@ class SuiteConfig:
     split: Split = "test"
     """Test objects from each class's "test" split, or "val" (seeds training never sees)."""
     clearance: bool = False
-    """Move predicted poses out of collision before the physics check (see ``eval column``)."""
+    """Collision-aware search and clearance of the predicted poses (see ``eval column``)."""
     optimizer: tuple[str, ...] = ()
     """Transfer optimiser settings, FIELD=VALUE, for the field methods' columns (see ``eval
     column``; Geom's columns run as they are)."""
@@ -185,8 +187,9 @@ class GenerateConfig:
     overwrite: bool = False
     """Replace an existing output folder."""
     clearance: bool = True
-    """Move each transferred pose out of collision with the observed cloud and the fixture
-    before it is tried in physics (False: as the method predicts it): more attempts succeed."""
+    """Collision-aware transfer (the search avoids the observed cloud, the table and the
+    fixture, and each pose still in collision is moved out of it) before it is tried in physics
+    (False: as the method predicts it): more attempts succeed."""
     optimizer: tuple[str, ...] = ()
     """Transfer optimiser settings to change, FIELD=VALUE as for eval column; field methods only."""
 

@@ -50,11 +50,20 @@ class ClearanceConfig:
     """Longest translation tried."""
     step_m: float = 0.002
     """Lattice spacing of the translations tried."""
+    search_weight: float = 100.0
+    """The field methods' pose search also pays this much energy per metre of the observed
+    cloud's mean depth inside the gripper, the table or the fixture
+    (``PoseOptimizerConfig.collision_weight``, unless an optimizer override sets that), so it
+    settles among poses a robot could execute instead of on a minimum deep in collision that no
+    shift within ``max_shift_m`` repairs (0: only the shift). Chosen on validation objects with
+    E-L-NDF (docs/evaluation.md)."""
 
     def validate(self) -> "ClearanceConfig":
         margins_ok = min(self.grasp_margin_m, self.place_margin_m, self.peg_margin_m) >= 0
         if not margins_ok or not self.max_shift_m > 0 or not 0 < self.step_m <= self.max_shift_m:
             raise ParameterError("clearance needs margins >= 0 and 0 < step_m <= max_shift_m")
+        if not self.search_weight >= 0:
+            raise ParameterError(f"clearance search_weight must be >= 0, got {self.search_weight}")
         if self.max_shift_m / self.step_m > 40:
             raise ParameterError(f"max_shift_m / step_m must be <= 40 (got {self.max_shift_m / self.step_m:.0f}): "
                                  "the lattice grows with its cube")

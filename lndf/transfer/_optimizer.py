@@ -111,6 +111,12 @@ class PoseOptimizerConfig:
     median RMS radius / its own)^size_match and reads it at the correspondingly scaled points,
     while the query set keeps its metric size (0: off; 1: the object takes the demos' size).
     Measured and left off: docs/model.md."""
+    collision_weight: float = 0.0
+    """Energy added per metre of the mean depth of the observed cloud's points inside the known
+    solids (the open gripper and the table for a grasp, the fixture for a placement;
+    ``lndf.transfer._collision``), so that the search settles among poses a robot could
+    execute (0: off, the descriptors alone, as the reference). A ``Transferer`` with clearance
+    on sets it to ``ClearanceConfig.search_weight`` unless it is overridden."""
     seed: int = 0
 
     @classmethod
@@ -167,6 +173,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
         if self.cache_components < 0:
             raise ParameterError(f"cache_components must be >= 0, got {self.cache_components}")
+        if not self.collision_weight >= 0:
+            raise ParameterError(f"collision_weight must be >= 0, got {self.collision_weight}")
         if not 0 <= self.size_match <= 2:
             raise ParameterError(f"size_match must be in [0, 2], got {self.size_match}")
         if not 8 <= self.cache_resolution <= 160:
@@ -274,7 +282,14 @@ def _posed(q: torch.Tensor, R: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
     return q @ R.transpose(1, 2) + p[:, None, :]
 
 
-def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25, weights=None):
+def _pose_energy(field_fn, q_centred, R, p, target, kind, weights=None, collide=None) -> torch.Tensor:
+    """Energy per pose (R, p): the descriptor mismatch, plus ``collide(R, p)`` when given."""
+    energy = _energies(field_fn(_posed(q_centred, R, p)), target, kind, weights)
+    return energy if collide is None else energy + collide(R, p)
+
+
+def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25, weights=None,
+         collide=None):
     """Adam on (w, p). Stops early once no initialisation has lowered its best energy by more
     than ``tolerance`` over the last ``patience`` steps."""
     w = w.clone().requires_grad_(True)
@@ -284,7 +299,7 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
     best = None
     steps = 0
     for steps in range(1, iterations + 1):
-        energy = _energies(field_fn(_posed(q_centred, _so3_exp(w) @ R0, p)), target, kind, weights)
+        energy = _pose_energy(field_fn, q_centred, _so3_exp(w) @ R0, p, target, kind, weights, collide)
         opt.zero_grad(set_to_none=True)
         energy.sum().backward()
         opt.step()
@@ -295,19 +310,23 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
             if (best_history[0] - best).max() < tolerance:
                 break
             best_history.pop(0)
-    R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind, weights)
+    R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind, weights, collide)
     return w.detach(), p.detach(), R, energy, steps
 
 
 @torch.no_grad()
-def _pose_energies(field_fn, q_centred, R0, w, p, target, kind, weights=None):
+def _pose_energies(field_fn, q_centred, R0, w, p, target, kind, weights=None, collide=None):
     R = _so3_exp(w) @ R0
-    return R, _energies(field_fn(_posed(q_centred, R, p)), target, kind, weights)
+    return R, _pose_energy(field_fn, q_centred, R, p, target, kind, weights, collide)
+
+
+_COARSE_COLLISION_POINTS = 100
+"""Cloud points the collision energy reads for the coarse start's many candidates."""
 
 
 @torch.no_grad()
 def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep: int, n_points: int,
-                   rng: np.random.Generator, batch: int = 500, weights=None):
+                   rng: np.random.Generator, batch: int = 500, weights=None, collide=None):
     """Score many random poses with a subset of the query points (no gradients) and keep the
     ``keep`` lowest-energy ones as the optimiser's starts."""
     pick = torch.as_tensor(rng.choice(len(q_centred), size=min(n_points, len(q_centred)), replace=False),
@@ -317,16 +336,21 @@ def _coarse_starts(field_fn, q_centred, target, kind, rotations, positions, keep
     energies = []
     for i in range(0, len(rotations), batch):
         R, p = rotations[i:i + batch], positions[i:i + batch]
-        energies.append(_energies(field_fn(_posed(q, R, p)), t, kind, wt))
+        energies.append(_pose_energy(field_fn, q, R, p, t, kind, wt,
+                                     None if collide is None else lambda R, p: collide(R, p, _COARSE_COLLISION_POINTS)))
     order = torch.argsort(torch.cat(energies))[:keep]
     return rotations[order], positions[order]
 
 
 def optimise_query_pose(model, cloud_world: np.ndarray, query_points: np.ndarray, target: np.ndarray,
-                        config: PoseOptimizerConfig | None = None) -> PoseResult:
-    """Pose of the query frame on ``cloud_world`` that best matches ``target`` descriptors."""
+                        config: PoseOptimizerConfig | None = None, collision=None) -> PoseResult:
+    """Pose of the query frame on ``cloud_world`` that best matches ``target`` descriptors.
+    ``collision`` (a ``lndf.transfer._collision.CollisionEnergy``: penetration depth as a function
+    of ``T_world_query``'s rotation and translation) adds ``config.collision_weight`` times it to
+    every energy; None, or a weight of 0, leaves the descriptors alone."""
     with _frozen(model):
-        return _optimise(model, cloud_world, query_points, target, (config or PoseOptimizerConfig()).validate())
+        return _optimise(model, cloud_world, query_points, target, (config or PoseOptimizerConfig()).validate(),
+                         collision)
 
 
 def _target_tensor(target, query_points: np.ndarray, cfg: PoseOptimizerConfig, f32: dict) -> torch.Tensor:
@@ -403,7 +427,7 @@ def _subset(n: int, size: int, rng: np.random.Generator, device) -> torch.Tensor
     return slice(None)
 
 
-def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig) -> PoseResult:
+def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig, collision=None) -> PoseResult:
     t0 = time.perf_counter()
     cloud = _check_cloud(cloud_world, "cloud_world")
     query_points = np.asarray(query_points, dtype=np.float64)
@@ -423,6 +447,13 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     centre = cloud.mean(axis=0)
     c_q = query_points.mean(axis=0)
     q_centred = torch.as_tensor(query_points - c_q, **f32)
+    collide = None
+    if collision is not None and cfg.collision_weight > 0:
+        c_q_t = torch.as_tensor(c_q, **f32)
+
+        def collide(R: torch.Tensor, p: torch.Tensor, points: int | None = None) -> torch.Tensor:
+            # T_world_query = (R, p - R c_q)
+            return cfg.collision_weight * collision(R, p - R @ c_q_t, points)
 
     def network_field(X: torch.Tensor) -> torch.Tensor:
         return model.query(latent, X.reshape(1, -1, 3)).descriptors.view(*X.shape[:-1], -1)
@@ -448,14 +479,15 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     p0 = torch.as_tensor(centre + offsets, **f32)
     if n_starts > cfg.n_init:
         R0, p0 = _coarse_starts(search_fn, q_centred, search_target, cfg.energy, R0, p0, cfg.n_init,
-                                cfg.coarse_points, rng, weights=weights)
+                                cfg.coarse_points, rng, weights=weights, collide=collide)
     mark("coarse")
     w0 = torch.zeros((cfg.n_init, 3), **f32)
     loop = _subset(len(q_centred), cfg.loop_points, rng, device)
     w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[..., loop, :], cfg.energy,
-                                  cfg.iterations, cfg.lr, cfg.tolerance, weights=_weights_at(weights, loop))
+                                  cfg.iterations, cfg.lr, cfg.tolerance, weights=_weights_at(weights, loop),
+                                  collide=collide)
     if isinstance(loop, torch.Tensor):
-        R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy, weights)
+        R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy, weights, collide)
     mark("search")
     if cfg.field == "cached":
         k = min(cfg.refine_top_k, cfg.n_init)
@@ -464,9 +496,10 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             refine = _subset(len(q_centred), cfg.refine_points, rng, device)
             w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred[refine], R0[top], w[top], p[top],
                                          target_t[..., refine, :], cfg.energy, cfg.refine_iterations, cfg.lr * 0.5,
-                                         cfg.tolerance, weights=_weights_at(weights, refine))
+                                         cfg.tolerance, weights=_weights_at(weights, refine), collide=collide)
             if isinstance(refine, torch.Tensor):
-                R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy, weights)
+                R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy, weights,
+                                          collide)
             # Unrefined candidates rank after the refined ones (their energy is only approximate).
             rest = torch.argsort(energy)[k:]
             R = torch.cat([R_r, R[rest]])

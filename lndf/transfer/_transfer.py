@@ -20,6 +20,7 @@ from lndf.geometry import invert_T, transform_points
 from lndf.model import load_model
 from lndf.tasks import DEFAULT_METHOD, FIELD_METHODS, METHODS, MethodName, get_task
 from lndf.transfer._clearance import Clearance, ClearanceConfig, clear_grasp, clear_place
+from lndf.transfer._collision import CollisionEnergy, grasp_collision, place_collision
 from lndf.transfer._geom import GeomConfig, GeomResult, prepare, register_to_demos
 from lndf.transfer._optimizer import PoseOptimizerConfig, optimise_query_pose, target_descriptors
 from lndf.transfer._query_points import QuerySet, grasp_query_set, place_query_set
@@ -144,9 +145,10 @@ class Transferer:
 
     Each demo provides ``cloud_world`` (observed at the start, object at ``T_world_obj_start``),
     ``T_world_tcp_grasp`` and, for placing tasks, ``T_world_obj_place``. With ``clearance``
-    enabled (the default) a predicted pose that would put the gripper into the observed cloud
-    or the table, or the object into the fixture, is moved the shortest distance out of it
-    (``lndf.transfer._clearance``)."""
+    enabled (the default) the pose search of the field methods pays for putting the gripper
+    into the observed cloud or the table, or the object into the fixture
+    (``lndf.transfer._collision``), and a predicted pose still in collision is moved the
+    shortest distance out of it (``lndf.transfer._clearance``)."""
 
     def __init__(self, task: str, demos: Sequence, method: MethodName = DEFAULT_METHOD, model=None, *,
                  n_query: int | None = None, seed: int = 0, optimizer_overrides: dict | None = None,
@@ -162,7 +164,9 @@ class Transferer:
         self.task, self.method, self.seed = task, method, seed
         self.fixture = spec.fixture
         self.clearance = (clearance or ClearanceConfig()).validate()
-        self.overrides = optimizer_overrides or {}
+        self.overrides = dict(optimizer_overrides or {})
+        if method in FIELD_METHODS and self.clearance.enabled and "collision_weight" not in self.overrides:
+            self.overrides["collision_weight"] = self.clearance.search_weight
         self.geom_config = geom_config or GeomConfig(seed=seed)
         n_query = n_query or QUERY_POINTS.get(method, 1000)
         self.sets: dict[str, QuerySet] = {"grasp": grasp_query_set(task, n_query, seed)}
@@ -181,6 +185,7 @@ class Transferer:
         """Per pose kind, each demo's descriptors (K, Q, D); their mean is ``targets``."""
         self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
         self._geom_last: tuple[str, GeomResult] | None = None
+        self._collisions: dict[str, CollisionEnergy] = {}
         if method in FIELD_METHODS:
             if model is None:
                 model = load_model(kind=method)
@@ -218,14 +223,22 @@ class Transferer:
         else:
             cfg = optimizer_config_for(self.method, self.task, kind, seed=seed, **self.overrides)
             # The optimiser makes the target from the stack as cfg.demo_target says (the mean: ``targets``).
+            collision = self._collision(kind).with_cloud(cloud_world, seed=seed) if cfg.collision_weight > 0 else None
             res = optimise_query_pose(self.field_model(cloud_world, cfg), cloud_world, qs.points,
-                                      self.demo_descriptors[kind], cfg)
+                                      self.demo_descriptors[kind], cfg, collision)
             pred = Prediction(kind, res.T_world_query, res.energy, res.candidates, res.energies, res.seconds,
                               iterations=res.iterations, stage_seconds=res.stage_seconds)
         if kind == "place":
             # The found query frame must coincide with the real fixture frame.
             pred.T_world_motion = qs.T_world_frame @ invert_T(pred.T_world_query)
         return apply_clearance(pred, cloud_world, self.fixture, qs.T_world_frame, self.clearance)
+
+    def _collision(self, kind: str) -> CollisionEnergy:
+        """The collision energy of ``kind``'s query frame (built once: it depends on the solids only)."""
+        if kind not in self._collisions:
+            self._collisions[kind] = (grasp_collision(self.clearance) if kind == "grasp" else
+                                      place_collision(self.fixture, self.sets[kind].T_world_frame, self.clearance))
+        return self._collisions[kind]
 
     def field_model(self, cloud_world: np.ndarray, cfg: PoseOptimizerConfig):
         """The network whose field of ``cloud_world`` the optimiser reads: the model itself, or
