@@ -6,12 +6,14 @@ docs/table1_clearance/).
         --out runs/table1_clearance --methods lndf --workers 2
     lndf eval suite --methods lndf --clearance --report-only --out runs/table1_clearance
 
-Clearance only moves a method's answer after the method has found it, so a column's recorded
-poses are what an ``lndf eval column --clearance`` run would have found: each trial's world
-(object, pose, observed cloud) is rebuilt from its seed, the recorded grasp and placement are
-cleared against that cloud and checked in physics again. The output folders are laid out (and
-their config.json written) as ``lndf eval suite --clearance --out OUT`` writes them, so the
-report, and any further trials, come from ``lndf eval`` itself. Columns on your own meshes
+The clearance shift only moves a method's answer after the method has found it, so a column's
+recorded poses are what a shift-only ``lndf eval column --clearance --optimizer
+collision_weight=0`` run would have found (the default ``--clearance`` also makes the search pay
+for collisions, which changes the answers and needs a fresh run): each trial's world (object,
+pose, observed cloud) is rebuilt from its seed, the recorded grasp and placement are cleared
+against that cloud and checked in physics again. The output folders are laid out (and their
+config.json written) as ``lndf eval suite --clearance --optimizer collision_weight=0 --out OUT``
+writes them, so the report, and any further trials, come from ``lndf eval`` itself. Columns on your own meshes
 (``--objects``) are re-judged the same way, e.g. those of ``scripts/real_meshes.py``:
 
     .venv/bin/python benchmarks/rejudge_clearance.py --records runs/real --out runs/real_clearance --methods elndf
@@ -41,7 +43,7 @@ from lndf.evaluation import _runner as runner
 from lndf.evaluation import EvalConfig
 from lndf.evaluation import TrialSpec, run_trial
 from lndf.geometry import invert_T
-from lndf.tasks import get_task
+from lndf.tasks import FIELD_METHODS, get_task
 from lndf.transfer import ClearanceConfig
 from lndf.transfer import place_query_set
 from lndf.transfer import Prediction, apply_clearance
@@ -115,7 +117,8 @@ def main(args: Args) -> None:
                          trials=max(records, default=0) + 1, out=out, test_class=stored["test_class"],
                          objects_dir=optional("objects_dir"),
                          demos=optional("demos"), checkpoint=optional("checkpoint"), workers=1, seed=stored["seed"],
-                         split=stored.get("split", "test"), clearance=True, optimizer=("collision_weight=0",))
+                         split=stored.get("split", "test"), clearance=True,
+                         optimizer=("collision_weight=0",) if stored["method"] in FIELD_METHODS else ())
         source = dataclasses.replace(cfg, out=column, clearance=False, optimizer=())
         if not runner._same_settings(stored["method_settings"], runner._method_settings(source)):
             raise SystemExit(f"{column} was run with another checkpoint or other transfer settings than this "

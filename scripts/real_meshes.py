@@ -54,7 +54,7 @@ class RealMeshes:
     checkpoint: Path | None = None
     """Network checkpoint for the one method of --methods (default: the method's shipped one)."""
     clearance: bool = False
-    """Move each predicted pose out of collision before the physics check (as ``--clearance``)."""
+    """Collision-aware search and clearance of each predicted pose (as ``lndf eval --clearance``)."""
     out: Path = Path("runs/real")
     """Output folder: one column folder per task, mesh folder, pose and method."""
     report_only: bool = False
