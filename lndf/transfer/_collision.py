@@ -13,6 +13,7 @@ observed cloud and the scene's known solids are used, never the object's mesh.
 from __future__ import annotations
 
 import copy
+import functools
 
 import numpy as np
 import torch
@@ -99,9 +100,11 @@ class CollisionEnergy:
         return energy
 
 
+@functools.lru_cache(maxsize=16)
 def grasp_collision(config: ClearanceConfig | None = None, table_top_z_m: float | None = 0.0) -> CollisionEnergy:
     """The open gripper (query frame = TCP frame) enclosing observed points, and its corners going
-    below the table top (unless ``table_top_z_m`` is None)."""
+    below the table top (unless ``table_top_z_m`` is None). Built once a process (about a second):
+    ``with_cloud`` copies it."""
     cfg = config or ClearanceConfig()
     solids = gripper_solids_tcp()
     corners = gripper_corners_tcp() if table_top_z_m is not None else None
@@ -125,8 +128,15 @@ def place_collision(fixture: str, T_world_fixture_frame: np.ndarray,
                     config: ClearanceConfig | None = None) -> CollisionEnergy:
     """Observed points carried into the fixture: the query frame found on the observed object is
     put on the fixture's frame ``T_world_fixture_frame``, so the fixture's solids sit fixed in it.
-    The shelf's plate counts as solid down to the table (``_below_plate``)."""
-    cfg = config or ClearanceConfig()
+    The shelf's plate counts as solid down to the table (``_below_plate``). Built once a process
+    for each fixture, frame and config."""
+    frame = tuple(np.asarray(T_world_fixture_frame, dtype=np.float64).reshape(-1).tolist())
+    return _place_collision(fixture, frame, config or ClearanceConfig())
+
+
+@functools.lru_cache(maxsize=16)
+def _place_collision(fixture: str, frame: tuple[float, ...], cfg: ClearanceConfig) -> CollisionEnergy:
+    T_world_fixture_frame = np.asarray(frame).reshape(4, 4)
     solids = [_below_plate(s) for s in fixture_solids(fixture)]
     margins = [cfg.peg_margin_m if s.name == "rack_peg" else cfg.place_margin_m for s in solids]
     if not solids:

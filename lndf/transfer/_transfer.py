@@ -185,7 +185,6 @@ class Transferer:
         """Per pose kind, each demo's descriptors (K, Q, D); their mean is ``targets``."""
         self._geom_demos = [prepare(d.cloud_world, self.geom_config) for d in demos] if method == "geom" else []
         self._geom_last: tuple[str, GeomResult] | None = None
-        self._collisions: dict[str, CollisionEnergy] = {}
         if method in FIELD_METHODS:
             if model is None:
                 model = load_model(kind=method)
@@ -234,11 +233,10 @@ class Transferer:
         return apply_clearance(pred, cloud_world, self.fixture, qs.T_world_frame, self.clearance)
 
     def _collision(self, kind: str) -> CollisionEnergy:
-        """The collision energy of ``kind``'s query frame (built once: it depends on the solids only)."""
-        if kind not in self._collisions:
-            self._collisions[kind] = (grasp_collision(self.clearance) if kind == "grasp" else
-                                      place_collision(self.fixture, self.sets[kind].T_world_frame, self.clearance))
-        return self._collisions[kind]
+        """The collision energy of ``kind``'s query frame (the builders cache it: it depends on the solids only)."""
+        if kind == "grasp":
+            return grasp_collision(self.clearance)
+        return place_collision(self.fixture, self.sets[kind].T_world_frame, self.clearance)
 
     def field_model(self, cloud_world: np.ndarray, cfg: PoseOptimizerConfig):
         """The network whose field of ``cloud_world`` the optimiser reads: the model itself, or
