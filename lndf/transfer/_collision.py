@@ -91,11 +91,13 @@ class CollisionEnergy:
     def __call__(self, R: torch.Tensor, t: torch.Tensor, points: int | None = None) -> torch.Tensor:
         if self.cloud is None:
             raise ParameterError("CollisionEnergy needs a cloud: call with_cloud(cloud_world) first")
-        local = (self.cloud[None, :points] - t[:, None, :]) @ R  # the cloud in each pose's query frame (M, N, 3)
-        g = (local.reshape(-1, 3) - self.lo) * self.scale
-        energy = _scalar_trilinear(self.depth, g, self.resolution).view(local.shape[:2]).mean(-1)
+        on = dict(device=R.device, dtype=R.dtype)  # the search's device (no copy on the CPU)
+        # The cloud in each pose's query frame (M, N, 3).
+        local = (self.cloud.to(**on)[None, :points] - t[:, None, :]) @ R
+        g = (local.reshape(-1, 3) - self.lo.to(**on)) * self.scale.to(**on)
+        energy = _scalar_trilinear(self.depth.to(**on), g, self.resolution).view(local.shape[:2]).mean(-1)
         if self.corners is not None and self.floor_z_m is not None:
-            z = self.corners @ R[:, 2, :].T + t[:, 2]  # (K, M): each corner's world height under each pose
+            z = self.corners.to(**on) @ R[:, 2, :].T + t[:, 2]  # (K, M): each corner's world height under each pose
             energy = energy + (self.floor_z_m - z).clamp_min(0).mean(0)
         return energy
 
