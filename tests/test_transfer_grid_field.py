@@ -118,3 +118,18 @@ def test_a_projected_field_keeps_the_cosines_it_can_and_its_leading_subspace():
     kept = (field.values @ basis2).norm(dim=-1) / field.values.norm(dim=-1)
     other = torch.linalg.qr(torch.randn(4, 2, generator=torch.Generator().manual_seed(4)))[0]
     assert kept.pow(2).mean() >= (field.values @ other).norm(dim=-1).div(field.values.norm(dim=-1)).pow(2).mean()
+
+
+def test_the_scalar_interpolation_equals_the_one_channel_field_with_its_gradient():
+    from lndf.transfer._grid_field import scalar_trilinear
+
+    R = 17
+    gen = torch.Generator().manual_seed(0)
+    values = torch.rand(R ** 3, generator=gen)
+    g = (torch.rand(500, 3, generator=gen) * (R + 4) - 2).requires_grad_(True)  # some outside the grid
+    ours = scalar_trilinear(values, g, R)
+    reference = trilinear(values[:, None].contiguous(), g, R)[:, 0]
+    torch.testing.assert_close(ours, reference, atol=1e-6, rtol=0)
+    (ours_grad,) = torch.autograd.grad(ours.sum(), g)
+    (reference_grad,) = torch.autograd.grad(reference.sum(), g)
+    torch.testing.assert_close(ours_grad, reference_grad, atol=1e-5, rtol=0)

@@ -15,7 +15,7 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "_clearance": ("Clearance", "ClearanceConfig", "clear_grasp", "clear_place"),
     "_factory": ("WORKER_TORCH_THREADS", "load_task_demos", "make_transferer", "model_from_bytes"),
     "_geom": ("GeomConfig", "GeomResult", "PreparedCloud", "prepare", "register_to_demos"),
-    "_grid_field": ("GridField", "trilinear"),
+    "_grid_field": ("GridField", "scalar_trilinear", "trilinear"),
     "_optimizer": ("PoseOptimizerConfig", "PoseResult", "optimise_query_pose", "query_pose_energies",
                   "target_descriptors"),
     "_query_points": ("Cylinder", "GripperBox", "QuerySet", "TASK_QUERY_SHAPES", "grasp_query_set", "place_query_set"),

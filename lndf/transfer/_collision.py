@@ -22,29 +22,12 @@ from lndf.errors import ParameterError
 from lndf.geometry import invert_T, make_T, transform_points
 from lndf.sim._solids import Box, Solid, fixture_solids, gripper_corners_tcp, gripper_solids_tcp
 from lndf.transfer._clearance import ClearanceConfig
+from lndf.transfer._grid_field import scalar_trilinear
 
 _MAX_RESOLUTION = 160
 """Grid vertices per side at most (16 MB of depths)."""
 
 __all__ = ["CollisionEnergy", "grasp_collision", "place_collision"]
-
-
-def _scalar_trilinear(values: torch.Tensor, g: torch.Tensor, resolution: int) -> torch.Tensor:
-    """Interpolate the scalar grid ``values`` (R^3,; z-major, x fastest) at grid coordinates ``g``
-    (N, 3; x, y, z), clamped to the grid; differentiable in ``g``. For one channel, plain
-    gathers under autograd are about twice as fast as ``lndf.transfer._grid_field.trilinear``'s
-    bags of weights."""
-    R = resolution
-    gc = g.clamp(0, R - 1)
-    i = gc.detach().floor().clamp(max=R - 2)
-    f = gc - i
-    i = i.long()
-    base = (i[:, 2] * R + i[:, 1]) * R + i[:, 0]
-    offsets = torch.tensor([0, 1, R, R + 1, R * R, R * R + 1, R * R + R, R * R + R + 1], device=g.device)
-    c = values[base[:, None] + offsets].view(-1, 2, 2, 2)  # corners by (dz, dy, dx)
-    c = c[..., 0] + (c[..., 1] - c[..., 0]) * f[:, 0, None, None]
-    c = c[..., 0] + (c[..., 1] - c[..., 0]) * f[:, 1, None]
-    return c[:, 0] + (c[:, 1] - c[:, 0]) * f[:, 2]
 
 
 class CollisionEnergy:
@@ -95,7 +78,7 @@ class CollisionEnergy:
         # The cloud in each pose's query frame (M, N, 3).
         local = (self.cloud.to(**on)[None, :points] - t[:, None, :]) @ R
         g = (local.reshape(-1, 3) - self.lo.to(**on)) * self.scale.to(**on)
-        energy = _scalar_trilinear(self.depth.to(**on), g, self.resolution).view(local.shape[:2]).mean(-1)
+        energy = scalar_trilinear(self.depth.to(**on), g, self.resolution).view(local.shape[:2]).mean(-1)
         if self.corners is not None and self.floor_z_m is not None:
             z = self.corners.to(**on) @ R[:, 2, :].T + t[:, 2]  # (K, M): each corner's world height under each pose
             energy = energy + (self.floor_z_m - z).clamp_min(0).mean(0)
