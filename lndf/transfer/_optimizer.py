@@ -504,7 +504,10 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             rest = torch.argsort(energy)[k:]
             R = torch.cat([R_r, R[rest]])
             p = torch.cat([p_r, p[rest]])
-            energy = torch.cat([e_r, energy[rest] + (e_r.max() - energy[rest].min()).clamp_min(0) + 1e-6])
+            if len(rest):  # none when every start was refined
+                energy = torch.cat([e_r, energy[rest] + (e_r.max() - energy[rest].min()).clamp_min(0) + 1e-6])
+            else:
+                energy = e_r
             mark("refine")
 
     order = torch.argsort(energy).cpu().numpy()
