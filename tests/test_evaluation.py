@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,6 +49,9 @@ def test_eval_resumes_without_redoing_trials(tmp_path, bottle_demos, cheap_geom,
     gathered = json.loads((tmp_path / "suite" / "table1.json").read_text())
     assert [(s["task"], s["test_class"], s["trials"]) for s in gathered] == [("bottle_shelf", "bottle", 3)]
     assert gathered[0]["overall"] == second["overall"]
+    read = [json.loads(line) for line in (ev / "trials.jsonl").read_text().splitlines() if line.endswith("}")]
+    lax = [r["grasp"]["success"] and r["place"]["success_lax"] for r in read]
+    assert gathered[0]["overall_lax"] == round(sum(lax) / len(lax), 4), "the grasp and the reference's place test"
     assert (tmp_path / "suite" / "table1_upright.png").stat().st_size > 1000
     with pytest.raises(ParameterError, match="no finished trials"):
         evaluate_suite(SuiteConfig(out=tmp_path / "empty", report_only=True, methods=("geom",), poses=("upright",)))
@@ -109,18 +114,33 @@ def test_many_columns_grow_evenly_and_resume_after_an_interruption(tmp_path, mon
     assert mug["grasp"] == round(2 / 3, 4) and bowl["grasp"] == round(2 / 3, 4)
 
 
+def test_lax_overall_is_the_grasp_and_the_references_place_test():
+    from lndf.evaluation._runner import summarise
+
+    records = [{"grasp": {"success": g, "reason": "ok"}, "place": {"success": s, "success_lax": lax, "reason": "ok"},
+                "overall": g and s} for g, s, lax in [(True, True, True), (True, False, True), (False, False, True),
+                                                       (True, False, False)]]
+    cfg = EvalConfig(task="mug_rack", method="elndf", pose="upright", trials=4, out=Path("unused"), test_class="mug")
+    summary = summarise(cfg, records)
+    assert (summary["overall"], summary["overall_lax"], summary["place_lax"]) == (0.25, 0.5, 0.75)
+    assert summary["place_reasons"] == {"ok": 4}
+    grasp_only = dataclasses.replace(cfg, task="handle_grasp")
+    assert summarise(grasp_only, records)["overall_lax"] == summarise(grasp_only, records)["overall"]
+
+
 def test_table_renders_the_papers_layout():
     summary = {"pose": "upright", "method": "lndf", "task": "mug_rack", "test_class": "mug",
-               "grasp": 0.9, "place": 0.8, "overall": 0.7, "trials": 40}
+               "grasp": 0.9, "place": 0.8, "overall": 0.7, "overall_lax": 0.75, "trials": 40}
     table = render_table([summary])
     lines = table.splitlines()
     header = next(line for line in lines if line.startswith("| method"))
     assert [c.strip() for c in header.split("|")[3:-1]] == [label for _, _, label in COLUMNS]
     rows = [line for line in lines if line.startswith("| L-NDF")]
-    assert len(rows) == 8, "G/P/O and the trial count for two pose kinds"
+    assert len(rows) == 10, "G/P/O/O lax and the trial count for two pose kinds"
     assert "0.900 (1.000)" in rows[0] and "0.700 (0.995)" in rows[2]
+    assert rows[3].split("|")[2].strip() == "O lax" and "0.750 (0.995)" in rows[3], "lax against the paper's O"
     assert rows[1].split("|")[-2].strip() == "–", "handle grasp has no place step"
-    counts = [c.strip() for c in rows[3].split("|")[3:-1]]
+    counts = [c.strip() for c in rows[4].split("|")[3:-1]]
     assert counts[0] == "40" and set(counts[1:]) == {"·"}, "n counts trials where there is a run"
 
 

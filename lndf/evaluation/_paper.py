@@ -67,9 +67,10 @@ def _cell(ours: float | None, paper: float | None) -> str:
 
 
 def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=("geom", "ndf", "lndf")) -> str:
-    """Markdown in the paper's Table I layout: one table per pose kind, rows method x metric
-    (and the trial count n), columns the 12 task/class pairs; each cell "ours (paper)", "·"
-    where we have no run. A method run with collision clearance is labelled so."""
+    """Markdown in the paper's Table I layout: one table per pose kind, rows method x metric (G,
+    P, O, and O lax: overall with the reference's place test, against the paper's O) and the
+    trial count n, columns the 12 task/class pairs; each cell "ours (paper)", "·" where we have
+    no run. A method run with collision clearance is labelled so."""
     index = {(s["pose"], s["method"], s["task"], s["test_class"]): s for s in summaries}
     cleared = {s["method"] for s in summaries if s.get("clearance")}
     label = {m: METHOD_LABELS[m] + (" + clearance" if m in cleared else "") for m in methods}
@@ -79,16 +80,19 @@ def render_table(summaries: list[dict], poses=("upright", "arbitrary"), methods=
         out.append("| method | metric | " + " | ".join(label for _, _, label in COLUMNS) + " |")
         out.append("|---|---|" + "---|" * len(COLUMNS))
         for method in methods:
-            for metric, key in (("G", "grasp"), ("P", "place"), ("O", "overall")):
+            for metric, key, paper_metric in (("G", "grasp", "G"), ("P", "place", "P"), ("O", "overall", "O"),
+                                              ("O lax", "overall_lax", "O")):
                 cells = []
                 for i, (task, cls, _) in enumerate(COLUMNS):
                     s = index.get((pose, method, task, cls))
                     ours = None if s is None else s.get(key)
-                    cells.append(_cell(ours, PAPER[pose][PAPER_ROW[method]][metric][i]))
+                    cells.append(_cell(ours, PAPER[pose][PAPER_ROW[method]][paper_metric][i]))
                 out.append(f"| {label[method]} | {metric} | " + " | ".join(cells) + " |")
             counts = [index.get((pose, method, task, cls), {}).get("trials") for task, cls, _ in COLUMNS]
             out.append(f"| {label[method]} | n | " + " | ".join("·" if n is None else str(n) for n in counts) + " |")
         out.append("")
     out.append("Cells: our success rate (the paper's in parentheses); n = our trials in the column (the paper's: 200); "
-               "· = not run yet, – = no place step.")
+               "· = not run yet, – = no place step. O lax: overall with the reference's place test, the one the "
+               "paper's rates were measured with (the object touches the support, the rack's peg or the shelf, with at "
+               "most 20 N after settling; touching the table, drifting or tilting is not checked), where O uses our strict one.")
     return "\n".join(out)

@@ -137,6 +137,9 @@ def summarise(cfg: EvalConfig, records: list[dict]) -> dict:
         summary["place"] = frac(place)
         summary["place_lax"] = frac([bool(r.get("place", {}).get("success_lax")) for r in records])
         summary["place_reasons"] = dict(Counter(r.get("place", {}).get("reason", "none") for r in records))
+        summary["overall_lax"] = frac([g and bool(r.get("place", {}).get("success_lax")) for g, r in zip(grasp, records)])
+    else:
+        summary["overall_lax"] = summary["overall"]
     times = [r["seconds"] for r in records if "seconds" in r]
     summary["median_trial_s"] = round(statistics.median(times), 3) if times else None
     if cfg.test_class is not None:
