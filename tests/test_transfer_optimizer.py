@@ -11,7 +11,7 @@ from lndf.geometry import invert_T, make_T, random_rotation, rotation_angle_deg,
 from lndf.model import NDFConfig, NDFNet
 from lndf.objects._families import make_object
 from lndf.transfer._geom import GeomConfig, prepare, register_to_demos
-from lndf.transfer._optimizer import PoseOptimizerConfig, _so3_exp, optimise_query_pose, query_pose_energies
+from lndf.transfer._optimizer import PoseOptimizerConfig, _run, _so3_exp, optimise_query_pose, query_pose_energies
 from lndf.transfer._query_points import grasp_query_set, place_query_set
 
 
@@ -65,8 +65,9 @@ class KeypointField(torch.nn.Module):
                          [("cached", 0, 200, 0, 0, 0), ("network", 0, 200, 0, 0, 0), ("cached", 1000, 80, 0, 0, 0),
                           ("cached", 1000, 80, 100, 0, 0), ("cached", 1000, 80, 100, 8, 0),
                           ("cached", 1000, 80, 100, 8, 100)])
+@pytest.mark.parametrize("early_stop", ["all", "each"])
 def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, iterations, loop_points, components,
-                                                     refine_points):
+                                                     refine_points, early_stop):
     obj, cloud = mug_cloud
     model = KeypointField()
     queries = grasp_query_set("mug_rack", 300, seed=0).points
@@ -78,7 +79,7 @@ def test_optimiser_recovers_a_known_rigid_transform(mug_cloud, field, coarse, it
     T_move = make_T(random_rotation(np.random.default_rng(1)), [0.2, -0.1, 0.3])
     cfg = PoseOptimizerConfig(n_init=12, iterations=iterations, lr=0.02, field=field, energy="cos", cloud_points=len(cloud),
                               seed=0, refine_iterations=60, coarse_candidates=coarse, loop_points=loop_points,
-                              cache_components=components, refine_points=refine_points)
+                              cache_components=components, refine_points=refine_points, early_stop=early_stop)
     result = optimise_query_pose(model, transform_points(T_move, cloud), queries, target, cfg)
     assert model.dummy.requires_grad and model.dummy.grad is None, "weights frozen inside, restored after"
     expected = T_move @ T_demo_tcp
@@ -201,6 +202,81 @@ def test_early_stop_ends_once_no_start_improves(mug_cloud):
     assert exact.iterations == 300
 
 
+def test_every_start_refined(mug_cloud):
+    _, cloud = mug_cloud
+    queries = grasp_query_set("mug_rack", 100, seed=0).points
+    model = KeypointField()
+    target = np.full((100, model.k), 1 / np.sqrt(model.k))
+    cfg = PoseOptimizerConfig(n_init=3, refine_top_k=5, iterations=20, refine_iterations=5, cloud_points=len(cloud),
+                              coarse_candidates=100)
+    result = optimise_query_pose(model, cloud, queries, target, cfg)
+    assert result.candidates.shape == (3, 4, 4) and np.all(np.diff(result.energies) >= 0)
+
+
+def _wavy_field(X: torch.Tensor) -> torch.Tensor:
+    """A smooth field with many local minima, for the main loop on its own (float64)."""
+    A = torch.tensor([[0.3, -1.1, 0.7], [0.9, 0.4, -0.6], [-0.5, 0.8, 1.2]], dtype=X.dtype)
+    return torch.nn.functional.normalize(torch.sin(20 * X @ A) + torch.cos(30 * X @ A.T), dim=-1)
+
+
+def _loop_problem():
+    g = torch.Generator().manual_seed(0)
+    q = 0.05 * torch.randn(50, 3, generator=g, dtype=torch.float64)
+    target = torch.nn.functional.normalize(torch.randn(50, 3, generator=g, dtype=torch.float64), dim=-1)
+    R0 = torch.linalg.qr(torch.randn(6, 3, 3, generator=g, dtype=torch.float64))[0]
+    return q, target, R0, torch.zeros(6, 3, dtype=torch.float64), 0.02 * torch.randn(6, 3, generator=g, dtype=torch.float64)
+
+
+def test_each_start_stopping_on_its_own_is_torchs_adam_until_it_stops():
+    q, target, R0, w0, p0 = _loop_problem()
+    together = _run(_wavy_field, q, R0, w0, p0, target, "cos", 40, 0.01, 0.0)
+    each = _run(_wavy_field, q, R0, w0, p0, target, "cos", 40, 0.01, 0.0, stop_each=True)
+    assert each[4] == together[4] == 40, "no tolerance: every start runs every step"
+    for a, b in zip(together[:4], each[:4]):  # measured: 3e-14 apart (the same arithmetic, another order)
+        assert torch.allclose(a, b, rtol=0, atol=1e-10)
+
+
+def test_each_start_stops_when_it_has_converged_and_keeps_its_pose():
+    q, target, R0, w0, p0 = _loop_problem()
+    calls: list[int] = []
+
+    def counted(X):
+        calls.append(X.shape[0])
+        return _wavy_field(X)
+
+    w, p, R, energy, steps = _run(counted, q, R0, w0, p0, target, "cos", 400, 0.01, 1e-4, stop_each=True)
+    rows = calls[:-1]  # the last call ranks every start
+    assert rows[0] == 6 and calls[-1] == 6 and len(rows) == steps < 400
+    assert all(a >= b for a, b in zip(rows, rows[1:])), "a stopped start never runs again"
+    assert sum(rows) < 0.9 * 6 * steps, "stopped starts are no longer computed"
+    # Each start's result is its own run to its stop: rerun alone for as many steps, it lands there.
+    for m in range(6):
+        alone = _run(_wavy_field, q, R0[m:m + 1], w0[m:m + 1], p0[m:m + 1], target, "cos", 400, 0.01, 1e-4,
+                     stop_each=True)
+        assert torch.allclose(alone[1], p[m:m + 1], rtol=0, atol=1e-10)
+        assert torch.allclose(alone[3], energy[m:m + 1], rtol=0, atol=1e-10)
+
+
+def test_keep_after_continues_only_the_best_candidates():
+    q, target, R0, w0, p0 = _loop_problem()
+    calls: list[int] = []
+
+    def counted(X):
+        calls.append(X.shape[0])
+        return _wavy_field(X)
+
+    w, p, R, energy, steps = _run(counted, q, R0, w0, p0, target, "cos", 20, 0.01, 1e-4, keep_after=(10, 2))
+    assert calls == [6] * 10 + [2] * 10 + [6], "all six for ten steps, the best two for ten, then all ranked"
+    # Step 10 ranks the poses nine updates made; the two best go on as if alone, the others stop
+    # with the tenth update.
+    nine, ten, twenty = (_run(_wavy_field, q, R0, w0, p0, target, "cos", n, 0.01, 1e-4) for n in (9, 10, 20))
+    kept = torch.zeros(6, dtype=torch.bool)
+    kept[torch.argsort(nine[3])[:2]] = True
+    assert torch.allclose(p[kept], twenty[1][kept], rtol=0, atol=1e-10)
+    assert torch.allclose(p[~kept], ten[1][~kept], rtol=0, atol=1e-10)
+    assert not torch.allclose(ten[1][~kept], twenty[1][~kept], rtol=0, atol=1e-6)
+
+
 def test_geom_recovers_a_known_transform(mug_cloud):
     _, cloud = mug_cloud
     T = make_T(random_rotation(np.random.default_rng(4)), [0.1, -0.2, 0.3])
@@ -278,6 +354,8 @@ def test_bad_inputs(mug_cloud):
         PoseOptimizerConfig(point_weights="variance").validate()
     with pytest.raises(ParameterError, match="demo_target"):
         PoseOptimizerConfig(demo_target="max").validate()
+    with pytest.raises(ParameterError, match="early_stop"):
+        PoseOptimizerConfig(early_stop="never").validate()
     with pytest.raises(ParameterError, match=r"\(K, Q, D\)"):
         optimise_query_pose(model, cloud, q, np.zeros((2, 3, 50, 8)))
 

@@ -24,6 +24,7 @@ uniform offset inside the cloud's bounding box.
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from dataclasses import dataclass, field, fields
 from typing import Literal, Sequence
@@ -80,12 +81,20 @@ class PoseOptimizerConfig:
     """With the cached field: candidates refined on the true network."""
     refine_iterations: int = 40
     """With the cached field: network steps for each refined candidate."""
+    refine_keep: int = 0
+    """With the cached field: refined candidates that continue past the refinement's first half
+    (the lowest-energy ones then; the others keep the pose they had, and the refinement runs
+    every step); 0: all ``refine_top_k``."""
     refine_points: int = 0
     """With the cached field: query points (a fixed random subset) the network refinement
     steps on; 0: all. The refined candidates' energies always use all."""
     tolerance: float = 1e-4
     """Early stop once no initialisation has lowered its best energy by more than this over 25
     steps (0: always run every iteration, as the reference)."""
+    early_stop: Literal["all", "each"] = "all"
+    """The main loop's early stop: "all" steps every initialisation until the last has converged;
+    "each" stops each one once it has (its pose is then final and is no longer computed), so a
+    step costs in proportion to the initialisations still running."""
     coarse_candidates: int = 2000
     """Random poses scored (no gradients) before the optimisation; the ``n_init`` best start it.
     0: ``n_init`` plain random starts, as the reference."""
@@ -161,6 +170,8 @@ class PoseOptimizerConfig:
             raise ParameterError(f"energy must be 'l1' or 'cos', got {self.energy!r}")
         if self.point_weights not in ("uniform", "consistency", "spread"):
             raise ParameterError(f"point_weights must be 'uniform', 'consistency' or 'spread', got {self.point_weights!r}")
+        if self.early_stop not in ("all", "each"):
+            raise ParameterError(f"early_stop must be 'all' or 'each', got {self.early_stop!r}")
         if self.demo_target not in ("mean", "nearest"):
             raise ParameterError(f"demo_target must be 'mean' or 'nearest', got {self.demo_target!r}")
         if self.field not in ("cached", "network"):
@@ -171,6 +182,8 @@ class PoseOptimizerConfig:
             raise ParameterError("coarse_candidates, loop_points and refine_points must be >= 0 and coarse_points >= 1")
         if self.cache_band_m < 0:
             raise ParameterError(f"cache_band_m must be >= 0 metres, got {self.cache_band_m}")
+        if self.refine_keep < 0:
+            raise ParameterError(f"refine_keep must be >= 0, got {self.refine_keep}")
         if self.cache_components < 0:
             raise ParameterError(f"cache_components must be >= 0, got {self.cache_components}")
         if not self.collision_weight >= 0:
@@ -289,9 +302,15 @@ def _pose_energy(field_fn, q_centred, R, p, target, kind, weights=None, collide=
 
 
 def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience=25, weights=None,
-         collide=None):
+         collide=None, stop_each=False, keep_after=None):
     """Adam on (w, p). Stops early once no initialisation has lowered its best energy by more
-    than ``tolerance`` over the last ``patience`` steps."""
+    than ``tolerance`` over the last ``patience`` steps. With ``stop_each``, each initialisation
+    stops on its own once it has converged so (it keeps its pose, and later steps compute only
+    the others); without, all step until the last has. ``keep_after`` = (step, k): from that step
+    on only the k lowest-energy initialisations still running continue."""
+    if stop_each or keep_after is not None:
+        return _run_each(field_fn, q_centred, R0, w, p, target, kind, iterations, lr,
+                         tolerance if stop_each else 0.0, patience, weights, collide, keep_after)
     w = w.clone().requires_grad_(True)
     p = p.clone().requires_grad_(True)
     opt = torch.optim.Adam([w, p], lr=lr)
@@ -312,6 +331,45 @@ def _run(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance,
             best_history.pop(0)
     R, energy = _pose_energies(field_fn, q_centred, R0, w.detach(), p.detach(), target, kind, weights, collide)
     return w.detach(), p.detach(), R, energy, steps
+
+
+_BETAS, _EPS = (0.9, 0.999), 1e-8
+"""torch.optim.Adam's defaults, which ``_run_each`` applies row by row."""
+
+
+def _run_each(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, tolerance, patience, weights, collide,
+              keep_after=None):
+    # Adam written out (torch's update, its defaults) so that only the rows still running are
+    # computed and moved: a converged row's pose is final, and a step costs in proportion to the
+    # rows left. Every row starts at step 1 and runs without a break until it stops, so one step
+    # count serves all.
+    w, p = w.clone(), p.clone()
+    moments = [torch.zeros_like(x) for x in (w, p, w, p)]  # first of w, p; second of w, p
+    best = torch.full((len(w),), float("inf"), dtype=w.dtype, device=w.device)
+    history: list[torch.Tensor] = []
+    live = torch.arange(len(w), device=w.device)
+    steps = 0
+    for steps in range(1, iterations + 1):
+        w_live, p_live = w[live].requires_grad_(True), p[live].requires_grad_(True)
+        energy = _pose_energy(field_fn, q_centred, _so3_exp(w_live) @ R0[live], p_live, target, kind, weights, collide)
+        grads = torch.autograd.grad(energy.sum(), [w_live, p_live])
+        scale1, scale2 = 1 - _BETAS[0] ** steps, math.sqrt(1 - _BETAS[1] ** steps)
+        for x, g, m, v in zip((w, p), grads, moments[:2], moments[2:]):
+            m[live] = _BETAS[0] * m[live] + (1 - _BETAS[0]) * g
+            v[live] = _BETAS[1] * v[live] + (1 - _BETAS[1]) * g * g
+            x[live] -= (lr / scale1) * m[live] / (v[live].sqrt() / scale2 + _EPS)
+        best[live] = torch.minimum(best[live], energy.detach())
+        history.append(best.clone())
+        if keep_after is not None and steps == keep_after[0]:
+            live = live[torch.argsort(energy.detach())[: keep_after[1]]]
+        if len(history) > patience:
+            improved = (history.pop(0) - best)[live]
+            if tolerance > 0:
+                live = live[improved >= tolerance]
+        if len(live) == 0:
+            break
+    R, energy = _pose_energies(field_fn, q_centred, R0, w, p, target, kind, weights, collide)
+    return w, p, R, energy, steps
 
 
 @torch.no_grad()
@@ -485,7 +543,7 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
     loop = _subset(len(q_centred), cfg.loop_points, rng, device)
     w, p, R, energy, steps = _run(search_fn, q_centred[loop], R0, w0, p0, search_target[..., loop, :], cfg.energy,
                                   cfg.iterations, cfg.lr, cfg.tolerance, weights=_weights_at(weights, loop),
-                                  collide=collide)
+                                  collide=collide, stop_each=cfg.early_stop == "each")
     if isinstance(loop, torch.Tensor):
         R, energy = _pose_energies(search_fn, q_centred, R0, w, p, search_target, cfg.energy, weights, collide)
     mark("search")
@@ -496,7 +554,9 @@ def _optimise(model, cloud_world, query_points, target, cfg: PoseOptimizerConfig
             refine = _subset(len(q_centred), cfg.refine_points, rng, device)
             w_r, p_r, R_r, e_r, _ = _run(network_field, q_centred[refine], R0[top], w[top], p[top],
                                          target_t[..., refine, :], cfg.energy, cfg.refine_iterations, cfg.lr * 0.5,
-                                         cfg.tolerance, weights=_weights_at(weights, refine), collide=collide)
+                                         cfg.tolerance, weights=_weights_at(weights, refine), collide=collide,
+                                         keep_after=(cfg.refine_iterations // 2, cfg.refine_keep)
+                                         if 0 < cfg.refine_keep < k else None)
             if isinstance(refine, torch.Tensor):
                 R_r, e_r = _pose_energies(network_field, q_centred, R0[top], w_r, p_r, target_t, cfg.energy, weights,
                                           collide)
