@@ -57,6 +57,8 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_stretch2": r(elndf_context, stretch=2.0),
         "elndf_free": elndf_free,
         "elndf_free_t05": r(elndf_free, contrast_temperature=0.5),
+        "elndf_wide_context": r(elndf_free, elndf=r(elndf_free.elndf, context_dilation=8, context_radius_m=0.05)),
+        "elndf_far": r(elndf_free, data=r(elndf_free.data, box_padding=0.4)),
     }
 
 
@@ -66,7 +68,8 @@ class Study:
 
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
-    elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free, elndf_free_t05)."""
+    elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free, elndf_free_t05,
+    elndf_wide_context, elndf_far)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
