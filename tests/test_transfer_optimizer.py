@@ -219,6 +219,14 @@ def _wavy_field(X: torch.Tensor) -> torch.Tensor:
     return torch.nn.functional.normalize(torch.sin(20 * X @ A) + torch.cos(30 * X @ A.T), dim=-1)
 
 
+def _counting(calls: list[int]):
+    """``_wavy_field`` that records how many poses each call evaluates."""
+    def field(X):
+        calls.append(X.shape[0])
+        return _wavy_field(X)
+    return field
+
+
 def _loop_problem():
     g = torch.Generator().manual_seed(0)
     q = 0.05 * torch.randn(50, 3, generator=g, dtype=torch.float64)
@@ -239,11 +247,7 @@ def test_each_start_stopping_on_its_own_is_torchs_adam_until_it_stops():
 def test_each_start_stops_when_it_has_converged_and_keeps_its_pose():
     q, target, R0, w0, p0 = _loop_problem()
     calls: list[int] = []
-
-    def counted(X):
-        calls.append(X.shape[0])
-        return _wavy_field(X)
-
+    counted = _counting(calls)
     w, p, R, energy, steps = _run(counted, q, R0, w0, p0, target, "cos", 400, 0.01, 1e-4, stop_each=True)
     rows = calls[:-1]  # the last call ranks every start
     assert rows[0] == 6 and calls[-1] == 6 and len(rows) == steps < 400
@@ -260,11 +264,7 @@ def test_each_start_stops_when_it_has_converged_and_keeps_its_pose():
 def test_keep_after_continues_only_the_best_candidates():
     q, target, R0, w0, p0 = _loop_problem()
     calls: list[int] = []
-
-    def counted(X):
-        calls.append(X.shape[0])
-        return _wavy_field(X)
-
+    counted = _counting(calls)
     w, p, R, energy, steps = _run(counted, q, R0, w0, p0, target, "cos", 20, 0.01, 1e-4, keep_after=(10, 2))
     assert calls == [6] * 10 + [2] * 10 + [6], "all six for ten steps, the best two for ten, then all ranked"
     # Step 10 ranks the poses nine updates made; the two best go on as if alone, the others stop
