@@ -342,7 +342,8 @@ def _run_each(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, toler
     # Adam written out (torch's update, its defaults) so that only the rows still running are
     # computed and moved: a converged row's pose is final, and a step costs in proportion to the
     # rows left. Every row starts at step 1 and runs without a break until it stops, so one step
-    # count serves all.
+    # count serves all. The default loop keeps torch's own Adam: the same arithmetic in another
+    # order moves float32 poses in the last bits, and the committed records reproduce bit for bit.
     w, p = w.clone(), p.clone()
     moments = [torch.zeros_like(x) for x in (w, p, w, p)]  # first of w, p; second of w, p
     best = torch.full((len(w),), float("inf"), dtype=w.dtype, device=w.device)
