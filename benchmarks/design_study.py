@@ -39,7 +39,9 @@ def candidates() -> dict[str, TrainConfig]:
     """Every candidate is the ``cpu`` recipe of its network with one change. E-L-NDF's recipe is
     the study's winners: ``elndf_xview`` (two camera views contrasted; ``elndf`` is it with a
     rotated copy), then ``elndf_context`` (it with two context blocks) and then ``elndf_free``
-    (it with free-space queries in the contrast, the recipe now)."""
+    (it with free-space queries in the contrast, the recipe now). A candidate whose learning rate
+    decays (``lr_final_fraction`` < 1) keeps its own ``steps``, the length of the schedule, and
+    ``--minutes`` only caps it."""
     lndf_cpu, elndf_free = get_config("cpu", "lndf"), get_config("cpu", "elndf")
     r = dataclasses.replace
     elndf_context = r(elndf_free, contrast_free=False)
@@ -59,6 +61,7 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_free_t05": r(elndf_free, contrast_temperature=0.5),
         "elndf_wide_context": r(elndf_free, elndf=r(elndf_free.elndf, context_dilation=8, context_radius_m=0.05)),
         "elndf_far": r(elndf_free, data=r(elndf_free.data, box_padding=0.4)),
+        "elndf_free_cos": r(elndf_free, steps=2400, lr_final_fraction=0.1),
     }
 
 
@@ -69,7 +72,7 @@ class Study:
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
     elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free, elndf_free_t05,
-    elndf_wide_context, elndf_far)."""
+    elndf_wide_context, elndf_far, elndf_free_cos)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
@@ -152,7 +155,8 @@ def main(study: Study) -> None:
     if unknown:
         raise SystemExit(f"unknown candidates {unknown}; choose from {', '.join(table)}")
     for name in study.candidates:
-        cfg = dataclasses.replace(table[name], steps=100_000, max_minutes=study.minutes)
+        schedule_steps = table[name].steps if table[name].lr_final_fraction < 1 else 100_000
+        cfg = dataclasses.replace(table[name], steps=schedule_steps, max_minutes=study.minutes)
         run = study.out / name
         summary = train(cfg, run, resume=(run / "checkpoints" / "last.pt").exists(), data_root=study.data_root,
                         device="cpu", progress=False)
