@@ -360,13 +360,12 @@ def _run_each(field_fn, q_centred, R0, w, p, target, kind, iterations, lr, toler
             v[live] = _BETAS[1] * v[live] + (1 - _BETAS[1]) * g * g
             x[live] -= (lr / scale1) * m[live] / (v[live].sqrt() / scale2 + _EPS)
         best[live] = torch.minimum(best[live], energy.detach())
-        history.append(best.clone())
         if keep_after is not None and steps == keep_after[0]:
             live = live[torch.argsort(energy.detach())[: keep_after[1]]]
-        if len(history) > patience:
-            improved = (history.pop(0) - best)[live]
-            if tolerance > 0:
-                live = live[improved >= tolerance]
+        if tolerance > 0:
+            history.append(best.clone())
+            if len(history) > patience:
+                live = live[(history.pop(0) - best)[live] >= tolerance]
         if len(live) == 0:
             break
     R, energy = _pose_energies(field_fn, q_centred, R0, w, p, target, kind, weights, collide)
