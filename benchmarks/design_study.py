@@ -62,6 +62,8 @@ def candidates() -> dict[str, TrainConfig]:
         "elndf_wide_context": r(elndf_free, elndf=r(elndf_free.elndf, context_dilation=8, context_radius_m=0.05)),
         "elndf_far": r(elndf_free, data=r(elndf_free.data, box_padding=0.4)),
         "elndf_free_cos": r(elndf_free, steps=2400, lr_final_fraction=0.1),
+        "elndf_free_lr2": r(elndf_free, lr=2e-3),
+        "elndf_free_b12": r(elndf_free, batch_size=12),
     }
 
 
@@ -72,7 +74,7 @@ class Study:
     candidates: tuple[str, ...] = ()
     """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
     elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free, elndf_free_t05,
-    elndf_wide_context, elndf_far, elndf_free_cos)."""
+    elndf_wide_context, elndf_far, elndf_free_cos, elndf_free_lr2, elndf_free_b12)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
