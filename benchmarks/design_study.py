@@ -72,9 +72,7 @@ class Study:
     """Train design candidates for a fixed budget each and score them on validation objects."""
 
     candidates: tuple[str, ...] = ()
-    """Candidates to train (control, lndf_metric, lndf_xview, elndf, elndf_xview, elndf_xview_noisy,
-    elndf_wide, elndf_context, elndf_stretch, elndf_stretch2, elndf_free, elndf_free_t05,
-    elndf_wide_context, elndf_far, elndf_free_cos, elndf_free_lr2, elndf_free_b12)."""
+    """Candidates to train, by their names in ``candidates()`` (an unknown name lists them all)."""
     checkpoints: tuple[Path, ...] = ()
     """Trained checkpoints to score as they are (no training)."""
     tables: tuple[Path, ...] = ()
